@@ -1,0 +1,21 @@
+//! What the binaries share: one-line errors and exit codes.
+
+use std::process::ExitCode;
+
+/// Runs a binary's body and turns an error into one line on stderr (`error: ...` with its chain
+/// of causes, no backtrace) and exit code 1.
+pub fn run(body: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
+    match body() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The error for a command whose stage has not landed yet: it names the command and the issue
+/// that tracks it.
+pub fn not_built(command: &str, issue: u32) -> anyhow::Result<()> {
+    anyhow::bail!("`{command}` is not built yet (tracked in issue #{issue})")
+}

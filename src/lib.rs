@@ -1,0 +1,12 @@
+//! musclebench: how faithfully muscle-driven simulation reproduces human muscle activity.
+//!
+//! Stages, in the order data flows (see docs/architecture.md):
+//! [`sim`] (the only code that touches libmujoco) -> [`mjcf`] (model inspection and editing) ->
+//! retarget -> muscle -> solve -> emg/score. [`provision`] and [`models`] bring in the pinned
+//! third-party inputs.
+
+pub mod cli;
+pub mod mjcf;
+pub mod models;
+pub mod provision;
+pub mod sim;

@@ -1,0 +1,52 @@
+//! Provisioned models, reachable by stable names.
+//!
+//! `build.rs` unpacks the pinned `musclemimic_models==1.0.6` wheel into the repo's `.cache/`;
+//! [`myofullbody`] and [`resolve`] find files there. A model argument on the command line is
+//! either one of [`NAMES`] or a path to an MJCF file.
+
+use std::path::{Path, PathBuf};
+
+/// Names that [`resolve`] accepts in place of a path.
+pub const NAMES: &[&str] = &["myofullbody"];
+
+/// Errors locating a model.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("{}: model file missing from the provisioned cache; rebuild (cargo build) to restore it", .0.display())]
+    NotProvisioned(PathBuf),
+    #[error("`{0}` is neither a model name ({names}) nor an existing file", names = NAMES.join(", "))]
+    Unknown(String),
+}
+
+/// Folder of the unpacked `musclemimic_models` package.
+pub fn musclemimic_models_dir() -> PathBuf {
+    PathBuf::from(env!("MUSCLEBENCH_MUSCLEMIMIC_MODELS"))
+}
+
+/// The repo's cache of provisioned files (see [`crate::provision`]).
+pub fn cache_dir() -> PathBuf {
+    PathBuf::from(env!("MUSCLEBENCH_CACHE_DIR"))
+}
+
+fn provisioned(rel: &str) -> Result<PathBuf, ModelError> {
+    let path = musclemimic_models_dir().join(rel);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(ModelError::NotProvisioned(path))
+    }
+}
+
+/// MuscleMimic's MyoFullBody: 416 muscles, nq 129, nv 128.
+pub fn myofullbody() -> Result<PathBuf, ModelError> {
+    provisioned("model/body/myofullbody.xml")
+}
+
+/// A model name from [`NAMES`] or a path to an existing file.
+pub fn resolve(name_or_path: &str) -> Result<PathBuf, ModelError> {
+    match name_or_path {
+        "myofullbody" => myofullbody(),
+        other if Path::new(other).is_file() => Ok(PathBuf::from(other)),
+        other => Err(ModelError::Unknown(other.to_owned())),
+    }
+}

@@ -1,0 +1,249 @@
+//! Per-thread simulation state over a shared [`Model`].
+
+use std::sync::Arc;
+
+use mujoco_rs::mujoco_c::mj_jacSite;
+use mujoco_rs::prelude::{MjData, MjModel};
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+use super::{Model, SimError};
+
+/// One `mjData`: the scratch space of one thread. Cheap to make, not shared.
+pub struct Data {
+    model: Model,
+    raw: MjData<Arc<MjModel>>,
+}
+
+fn check(model: &Model, what: &'static str, v: &[f64], expected: usize) -> Result<(), SimError> {
+    if v.len() != expected {
+        return Err(SimError::Length {
+            model: model.label().to_owned(),
+            what,
+            expected,
+            got: v.len(),
+        });
+    }
+    if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+        return Err(SimError::NonFinite {
+            model: model.label().to_owned(),
+            what,
+            index,
+        });
+    }
+    Ok(())
+}
+
+impl Data {
+    pub(crate) fn new(model: Model) -> Data {
+        let raw = MjData::new(model.raw().clone());
+        Data { model, raw }
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Back to the model's default state (qpos0, zero velocity and activation, time 0).
+    pub fn reset(&mut self) {
+        self.raw.reset();
+    }
+
+    pub fn time(&self) -> f64 {
+        self.raw.ffi().time
+    }
+    pub fn qpos(&self) -> &[f64] {
+        self.raw.qpos()
+    }
+    pub fn qvel(&self) -> &[f64] {
+        self.raw.qvel()
+    }
+    pub fn qacc(&self) -> &[f64] {
+        self.raw.qacc()
+    }
+    /// Actuator activations (muscles: MuJoCo's `act`).
+    pub fn act(&self) -> &[f64] {
+        self.raw.act()
+    }
+
+    /// Sets qpos and qvel (length- and NaN-checked) without computing anything.
+    pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), SimError> {
+        check(&self.model, "qpos", qpos, self.model.nq())?;
+        check(&self.model, "qvel", qvel, self.model.nv())?;
+        self.raw.qpos_mut().copy_from_slice(qpos);
+        self.raw.qvel_mut().copy_from_slice(qvel);
+        Ok(())
+    }
+
+    /// Sets the controls (muscle excitations), checked like [`Data::set_state`].
+    pub fn set_ctrl(&mut self, ctrl: &[f64]) -> Result<(), SimError> {
+        check(&self.model, "ctrl", ctrl, self.model.nu())?;
+        self.raw.ctrl_mut().copy_from_slice(ctrl);
+        Ok(())
+    }
+
+    /// Sets actuator activations (for muscles, the activation state).
+    pub fn set_act(&mut self, act: &[f64]) -> Result<(), SimError> {
+        check(&self.model, "act", act, self.raw.act().len())?;
+        self.raw.act_mut().copy_from_slice(act);
+        Ok(())
+    }
+
+    /// Positions and velocities of everything from the current qpos/qvel
+    /// (`mj_fwdPosition` then `mj_fwdVelocity`): kinematics, tendon and actuator lengths,
+    /// moments, velocities.
+    pub fn kinematics(&mut self) {
+        self.raw.fwd_position();
+        self.raw.fwd_velocity();
+    }
+
+    /// [`Data::set_state`] then [`Data::kinematics`].
+    pub fn set_kinematics(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), SimError> {
+        self.set_state(qpos, qvel)?;
+        self.kinematics();
+        Ok(())
+    }
+
+    /// Musculotendon (actuator) lengths (m), one per actuator output.
+    pub fn mtu_lengths(&self) -> &[f64] {
+        self.raw.actuator_length()
+    }
+    /// Musculotendon lengthening velocities (m/s).
+    pub fn mtu_velocities(&self) -> &[f64] {
+        self.raw.actuator_velocity()
+    }
+    pub fn tendon_lengths(&self) -> &[f64] {
+        self.raw.ten_length()
+    }
+    pub fn tendon_velocities(&self) -> &[f64] {
+        self.raw.ten_velocity()
+    }
+
+    /// MuJoCo's transmission Jacobian dL/dq (nu x nv, dense), expanded from 3.17's sparse
+    /// `actuator_moment` (rownnz/rowadr/colind). `out` is resized when needed.
+    pub fn length_jacobian(&self, out: &mut DMatrix<f64>) {
+        let (nu, nv) = (self.model.nu(), self.model.nv());
+        if out.shape() != (nu, nv) {
+            *out = DMatrix::zeros(nu, nv);
+        } else {
+            out.fill(0.0);
+        }
+        let (nnz, adr, col) = (
+            self.raw.moment_rownnz(),
+            self.raw.moment_rowadr(),
+            self.raw.moment_colind(),
+        );
+        let val = self.raw.actuator_moment();
+        for (a, info) in self.model.index().actuators.iter().enumerate() {
+            let row = info.output;
+            let start = adr[row] as usize;
+            for k in start..start + nnz[row] as usize {
+                out[(a, col[k] as usize)] = val[k];
+            }
+        }
+    }
+
+    /// Moment arms r = -dL/dq (nu x nv), the biomechanics / OpenSim convention: a muscle
+    /// tension F >= 0 gives the generalised force r*F.
+    pub fn moment_arms(&self, out: &mut DMatrix<f64>) {
+        self.length_jacobian(out);
+        out.neg_mut();
+    }
+
+    /// World position of site `s` (m).
+    pub fn site_pos(&self, s: usize) -> [f64; 3] {
+        self.raw.site_xpos()[s]
+    }
+    /// World orientation of site `s`, row-major 3x3.
+    pub fn site_mat(&self, s: usize) -> [f64; 9] {
+        self.raw.site_xmat()[s]
+    }
+    /// World position of body `b`'s frame.
+    pub fn body_pos(&self, b: usize) -> [f64; 3] {
+        self.raw.xpos()[b]
+    }
+    /// Centre of mass of the subtree rooted at body `b` (body 0: the whole model).
+    pub fn subtree_com(&self, b: usize) -> [f64; 3] {
+        self.raw.subtree_com()[b]
+    }
+
+    /// Translational and rotational Jacobians of site `s` (each 3 x nv, row-major) into the
+    /// given buffers; no allocation. Needs [`Data::kinematics`] first.
+    pub fn site_jacobian(&self, s: usize, jacp: &mut [f64], jacr: &mut [f64]) {
+        let nv = self.model.nv();
+        assert!(s < self.model.nsite(), "site {s} out of range");
+        assert!(
+            jacp.len() == 3 * nv && jacr.len() == 3 * nv,
+            "Jacobian buffers must be 3*nv"
+        );
+        // SAFETY: the model and data belong together, the site id is in range and both buffers
+        // hold 3*nv values, which is what mj_jacSite writes.
+        unsafe {
+            mj_jacSite(
+                self.model.raw().ffi(),
+                self.raw.ffi(),
+                jacp.as_mut_ptr(),
+                jacr.as_mut_ptr(),
+                s as i32,
+            );
+        }
+    }
+
+    /// Inverse dynamics (`mj_inverse`): the generalised forces that produce `qacc` at
+    /// (`qpos`, `qvel`), contact and constraint forces included. Returns `qfrc_inverse` (nv).
+    pub fn inverse(
+        &mut self,
+        qpos: &[f64],
+        qvel: &[f64],
+        qacc: &[f64],
+    ) -> Result<&[f64], SimError> {
+        self.set_state(qpos, qvel)?;
+        check(&self.model, "qacc", qacc, self.model.nv())?;
+        self.raw.qacc_mut().copy_from_slice(qacc);
+        self.raw.inverse();
+        Ok(self.raw.qfrc_inverse())
+    }
+
+    /// Forward dynamics at the current state (`mj_forward`), without integrating.
+    pub fn forward(&mut self) {
+        self.raw.forward();
+    }
+
+    /// One integration step (`mj_step`) with the current controls.
+    pub fn step(&mut self) {
+        self.raw.step();
+    }
+
+    /// Actuator forces in actuation space (N; muscles pull, so they are <= 0), from the last
+    /// forward pass.
+    pub fn actuator_force(&self) -> &[f64] {
+        self.raw.actuator_force()
+    }
+    /// Actuator forces mapped to generalised coordinates.
+    pub fn qfrc_actuator(&self) -> &[f64] {
+        self.raw.qfrc_actuator()
+    }
+
+    /// Sets the applied generalised forces (e.g. forces of a muscle model outside MuJoCo).
+    pub fn set_qfrc_applied(&mut self, qfrc: &[f64]) -> Result<(), SimError> {
+        check(&self.model, "qfrc_applied", qfrc, self.model.nv())?;
+        self.raw.qfrc_applied_mut().copy_from_slice(qfrc);
+        Ok(())
+    }
+}
+
+impl Model {
+    /// Maps `f` over `items` in parallel with one [`Data`] per rayon worker; results keep the
+    /// order of `items`, so the output does not depend on the thread count.
+    pub fn par_map<T, R, F>(&self, items: &[T], f: F) -> Vec<R>
+    where
+        T: Sync,
+        R: Send,
+        F: Fn(&mut Data, &T) -> R + Sync,
+    {
+        items
+            .par_iter()
+            .map_init(|| self.make_data(), |data, item| f(data, item))
+            .collect()
+    }
+}

@@ -1,0 +1,256 @@
+//! A compiled model shared across threads.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use mujoco_rs::mujoco_c::{_mjtObjBase as mjtObj, mjtEq};
+use mujoco_rs::prelude::{MjModel, MjModelError};
+
+use super::{Data, Index, SimError};
+
+/// MuJoCo's muscle parameters of one actuator, as compiled (lengthrange computed).
+///
+/// `gainprm` is (range0, range1, force, scale, lmin, lmax, vmax, fpmax, fvmax) and `dynprm` is
+/// (tau_act, tau_deact, tausmooth); see MuJoCo's `mju_muscleGain`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct MuscleParams {
+    pub gainprm: [f64; 9],
+    pub biasprm: [f64; 9],
+    pub dynprm: [f64; 3],
+    /// Actuator length range (m) over which `range` is normalised.
+    pub lengthrange: [f64; 2],
+    /// Acceleration from unit force at qpos0; `force < 0` means `scale / acc0`.
+    pub acc0: f64,
+    /// Control range, when the actuator is control-limited.
+    pub ctrlrange: Option<[f64; 2]>,
+}
+
+/// An equality constraint, as far as the stages need it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EqualityInfo {
+    pub name: String,
+    /// MuJoCo's type: connect, weld, joint, tendon, flex, distance.
+    pub kind: &'static str,
+    pub obj1: usize,
+    pub obj2: Option<usize>,
+    pub active: bool,
+}
+
+/// A compiled `mjModel`, immutable and shared (`Arc`), plus its name maps.
+#[derive(Clone)]
+pub struct Model {
+    raw: Arc<MjModel>,
+    index: Arc<Index>,
+    label: String,
+}
+
+impl std::fmt::Debug for Model {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Model")
+            .field("label", &self.label)
+            .field("nq", &self.nq())
+            .finish()
+    }
+}
+
+fn load_error(label: &str, e: MjModelError) -> SimError {
+    let message = match e {
+        MjModelError::LoadFailed(m) => m,
+        other => other.to_string(),
+    };
+    SimError::Compile {
+        file: label.to_owned(),
+        message: message.trim().to_owned(),
+    }
+}
+
+impl Model {
+    /// Compiles an MJCF (or MJB) file. MuJoCo's compile error is passed on verbatim, prefixed
+    /// by the file name.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Model, SimError> {
+        let path = path.as_ref();
+        if !path.is_file() {
+            return Err(SimError::MissingFile(path.to_path_buf()));
+        }
+        let label = path.display().to_string();
+        let raw = if path.extension().is_some_and(|e| e == "mjb") {
+            MjModel::from_mjb(path)
+        } else {
+            MjModel::from_xml(path)
+        }
+        .map_err(|e| load_error(&label, e))?;
+        Ok(Model::wrap(raw, label))
+    }
+
+    /// Compiles MJCF text; `label` names it in errors (e.g. the test or recipe it came from).
+    pub fn from_xml_str(xml: &str, label: &str) -> Result<Model, SimError> {
+        let raw = MjModel::from_xml_string(xml).map_err(|e| load_error(label, e))?;
+        Ok(Model::wrap(raw, label.to_owned()))
+    }
+
+    fn wrap(raw: MjModel, label: String) -> Model {
+        let index = Arc::new(Index::build(&raw));
+        Model {
+            raw: Arc::new(raw),
+            index,
+            label,
+        }
+    }
+
+    /// A fresh `mjData` for this model (one per thread).
+    pub fn make_data(&self) -> Data {
+        Data::new(self.clone())
+    }
+
+    pub(crate) fn raw(&self) -> &Arc<MjModel> {
+        &self.raw
+    }
+
+    /// Where the model came from (file path or label).
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+    pub fn index(&self) -> &Index {
+        &self.index
+    }
+    pub fn nq(&self) -> usize {
+        self.raw.ffi().nq as usize
+    }
+    pub fn nv(&self) -> usize {
+        self.raw.ffi().nv as usize
+    }
+    pub fn nu(&self) -> usize {
+        self.raw.ffi().nu as usize
+    }
+    pub fn ntendon(&self) -> usize {
+        self.raw.ffi().ntendon as usize
+    }
+    pub fn nbody(&self) -> usize {
+        self.raw.ffi().nbody as usize
+    }
+    pub fn nsite(&self) -> usize {
+        self.raw.ffi().nsite as usize
+    }
+    /// Simulation time step (s).
+    pub fn timestep(&self) -> f64 {
+        self.raw.opt().timestep
+    }
+    /// Sum of body masses (kg), as `mj_getTotalmass`.
+    pub fn total_mass(&self) -> f64 {
+        self.raw.totalmass()
+    }
+    /// The default configuration `qpos0`.
+    pub fn qpos0(&self) -> &[f64] {
+        self.raw.qpos0()
+    }
+
+    /// The equality constraints.
+    pub fn equalities(&self) -> Vec<EqualityInfo> {
+        let m = &*self.raw;
+        (0..m.ffi().neq as usize)
+            .map(|e| {
+                let (kind, obj) = match m.eq_type()[e] {
+                    mjtEq::mjEQ_CONNECT => ("connect", mjtObj::mjOBJ_BODY),
+                    mjtEq::mjEQ_WELD => ("weld", mjtObj::mjOBJ_BODY),
+                    mjtEq::mjEQ_JOINT => ("joint", mjtObj::mjOBJ_JOINT),
+                    mjtEq::mjEQ_TENDON => ("tendon", mjtObj::mjOBJ_TENDON),
+                    mjtEq::mjEQ_FLEX => ("flex", mjtObj::mjOBJ_FLEX),
+                    _ => ("other", mjtObj::mjOBJ_UNKNOWN),
+                };
+                let obj2 = m.eq_obj2id()[e];
+                EqualityInfo {
+                    name: m
+                        .id_to_name(mjtObj::mjOBJ_EQUALITY, e)
+                        .map(str::to_owned)
+                        .unwrap_or_else(|| format!("#{e} ({kind})")),
+                    kind,
+                    obj1: m.eq_obj1id()[e] as usize,
+                    obj2: (obj2 >= 0 && obj != mjtObj::mjOBJ_UNKNOWN).then_some(obj2 as usize),
+                    active: m.eq_active0()[e],
+                }
+            })
+            .collect()
+    }
+
+    /// Degrees of freedom left once the active joint-equality constraints (e.g. the knee's
+    /// patella and tibia couplings) fix their dependent joints: nv minus one per such joint.
+    pub fn independent_dofs(&self) -> usize {
+        let mut dependent = vec![false; self.index.joints.len()];
+        for eq in self.equalities() {
+            if eq.kind == "joint" && eq.active {
+                dependent[eq.obj1] = true;
+            }
+        }
+        let coupled: usize = self
+            .index
+            .joints
+            .iter()
+            .zip(&dependent)
+            .filter(|(_, d)| **d)
+            .map(|(j, _)| j.kind.nv())
+            .sum();
+        self.nv() - coupled
+    }
+
+    /// MuJoCo's muscle parameters of actuator `a`, or `None` when it is not a muscle.
+    pub fn muscle_params(&self, a: usize) -> Option<MuscleParams> {
+        let info = self.index.actuators.get(a)?;
+        if !info.is_muscle {
+            return None;
+        }
+        let m = &*self.raw;
+        let mut dynprm = [0.0; 3];
+        dynprm.copy_from_slice(&m.actuator_dynprm()[a][..3]);
+        let mut gainprm = [0.0; 9];
+        gainprm.copy_from_slice(&m.actuator_gainprm()[a][..9]);
+        let mut biasprm = [0.0; 9];
+        biasprm.copy_from_slice(&m.actuator_biasprm()[a][..9]);
+        Some(MuscleParams {
+            gainprm,
+            biasprm,
+            dynprm,
+            lengthrange: m.actuator_lengthrange()[info.output],
+            acc0: m.actuator_acc0()[info.output],
+            ctrlrange: m.actuator_ctrllimited()[a].then(|| m.actuator_ctrlrange()[a]),
+        })
+    }
+
+    /// Index of the joint named `name`, or an error naming the model and the joint.
+    pub fn joint_id(&self, name: &str) -> Result<usize, SimError> {
+        self.index
+            .joint(name)
+            .ok_or_else(|| self.unknown("joint", name))
+    }
+    /// Index of the actuator named `name`.
+    pub fn actuator_id(&self, name: &str) -> Result<usize, SimError> {
+        self.index
+            .actuator(name)
+            .ok_or_else(|| self.unknown("actuator", name))
+    }
+    /// Index of the tendon named `name`.
+    pub fn tendon_id(&self, name: &str) -> Result<usize, SimError> {
+        self.index
+            .tendon(name)
+            .ok_or_else(|| self.unknown("tendon", name))
+    }
+    /// Index of the site named `name`.
+    pub fn site_id(&self, name: &str) -> Result<usize, SimError> {
+        self.index
+            .site(name)
+            .ok_or_else(|| self.unknown("site", name))
+    }
+    /// Index of the body named `name`.
+    pub fn body_id(&self, name: &str) -> Result<usize, SimError> {
+        self.index
+            .body(name)
+            .ok_or_else(|| self.unknown("body", name))
+    }
+
+    fn unknown(&self, kind: &'static str, name: &str) -> SimError {
+        SimError::UnknownName {
+            model: self.label.clone(),
+            kind,
+            name: name.to_owned(),
+        }
+    }
+}

@@ -1,0 +1,77 @@
+//! Models written for the tests (synthetic, named so) and shared helpers.
+#![allow(dead_code)]
+
+/// A planar two-link arm (hinges about z) with two spatial tendons, each driven by a muscle:
+/// `shoulder_muscle` from world site w=(0, H, 0) to site a on the upper arm at (A1, 0, 0), and
+/// `elbow_flexor` from a to site b on the forearm at (B, 0, 0). `hand` sits at the forearm's tip.
+pub const SYNTHETIC_ARM: &str = r#"
+<mujoco model="synthetic_two_link_arm">
+  <compiler angle="radian"/>
+  <option gravity="0 0 0" timestep="0.001"/>
+  <worldbody>
+    <site name="w" pos="0 0.05 0" size="0.005"/>
+    <body name="upper">
+      <joint name="shoulder" type="hinge" axis="0 0 1" range="-3 3" limited="true"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="1" contype="0" conaffinity="0"/>
+      <site name="a" pos="0.1 0 0" size="0.005"/>
+      <body name="fore" pos="0.3 0 0">
+        <joint name="elbow" type="hinge" axis="0 0 1"/>
+        <geom type="capsule" fromto="0 0 0 0.25 0 0" size="0.02" mass="1" contype="0" conaffinity="0"/>
+        <site name="b" pos="0.08 0 0" size="0.005"/>
+        <site name="hand" pos="0.25 0 0" size="0.005"/>
+      </body>
+    </body>
+  </worldbody>
+  <tendon>
+    <spatial name="elbow_flexor"><site site="a"/><site site="b"/></spatial>
+    <spatial name="shoulder_muscle"><site site="w"/><site site="a"/></spatial>
+  </tendon>
+  <actuator>
+    <muscle name="m_elbow" tendon="elbow_flexor" lengthrange="0.13 0.28"/>
+    <muscle name="m_shoulder" tendon="shoulder_muscle" lengthrange="0.06 0.14"/>
+  </actuator>
+</mujoco>
+"#;
+pub const H: f64 = 0.05;
+pub const A1: f64 = 0.1;
+pub const L1: f64 = 0.3;
+pub const B: f64 = 0.08;
+pub const L2: f64 = 0.25;
+
+/// A pendulum: hinge about y at the origin, mass M at distance L below it, inertia IYY about
+/// the hinge axis at the centre of mass.
+pub const SYNTHETIC_PENDULUM: &str = r#"
+<mujoco model="synthetic_pendulum">
+  <option gravity="0 0 -9.81"/>
+  <worldbody>
+    <body name="bob">
+      <joint name="swing" type="hinge" axis="0 1 0"/>
+      <inertial pos="0 0 -0.5" mass="2" diaginertia="0.01 0.02 0.03"/>
+    </body>
+  </worldbody>
+</mujoco>
+"#;
+pub const M: f64 = 2.0;
+pub const L: f64 = 0.5;
+pub const IYY: f64 = 0.02;
+pub const G: f64 = 9.81;
+
+/// A free body with no contacts, for integrating a fall.
+pub const SYNTHETIC_FREE_BODY: &str = r#"
+<mujoco model="synthetic_free_body">
+  <option gravity="0 0 -9.81" timestep="0.002" integrator="Euler"/>
+  <worldbody>
+    <body name="ball" pos="0 0 1">
+      <freejoint name="root"/>
+      <geom type="sphere" size="0.1" mass="1" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+</mujoco>
+"#;
+
+pub fn assert_close(got: f64, want: f64, tol: f64, what: &str) {
+    assert!(
+        (got - want).abs() <= tol,
+        "{what}: got {got}, want {want} (tol {tol})"
+    );
+}
