@@ -6,7 +6,9 @@
 //! third-party inputs.
 
 pub mod cli;
+pub mod io;
 pub mod mjcf;
 pub mod models;
+pub mod muscle;
 pub mod provision;
 pub mod sim;

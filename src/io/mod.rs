@@ -1,0 +1,53 @@
+//! File formats at the edges of the pipeline, and the rule every writer follows: write a
+//! temporary file beside the target, then rename, and never replace an existing file unless
+//! asked to.
+
+pub mod csv;
+
+use std::path::{Path, PathBuf};
+
+/// Errors reading or writing files; each names the file, and the line or column where one
+/// applies.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: already exists; not overwritten (use --force to replace it)", .0.display())]
+    Exists(PathBuf),
+    #[error("{}:{line}: {message}", path.display())]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+    #[error("{}: no column `{column}`", path.display())]
+    MissingColumn { path: PathBuf, column: String },
+}
+
+/// Writes `bytes` to `path` atomically (temporary sibling, then rename). Refuses to replace an
+/// existing file unless `overwrite`.
+pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), IoError> {
+    use std::io::Write;
+    if !overwrite && path.exists() {
+        return Err(IoError::Exists(path.to_path_buf()));
+    }
+    let io = |source| IoError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let result = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}

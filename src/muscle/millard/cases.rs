@@ -1,0 +1,332 @@
+//! Single-muscle cases in the format of the OpenSim 4.6 reference set
+//! (../shared/reference/millard-opensim-4.6): a dynamic case (`dynNN.json`: parameters, a
+//! sinusoidal MTU length, a piecewise-linear excitation) simulated to a CSV with the reference's
+//! columns, and static equilibrium rows (`static.csv`'s input and output columns).
+
+use std::path::Path;
+
+use super::integrate::{Drive, MuscleState, Tolerance};
+use super::params::{Millard, MillardParams};
+use super::state::MillardOutputs;
+use crate::io::{IoError, csv};
+use crate::muscle::MuscleError;
+
+/// The MTU length of a case: offset + amplitude sin(2 pi f t + phase).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+pub struct Sine {
+    pub offset: f64,
+    pub amplitude: f64,
+    pub frequency_hz: f64,
+    pub phase: f64,
+}
+
+/// Excitation: linear between (t, u) points, constant outside.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+pub struct PiecewiseLinear {
+    pub points: Vec<[f64; 2]>,
+}
+
+impl PiecewiseLinear {
+    pub fn at(&self, t: f64) -> f64 {
+        let p = &self.points;
+        if t <= p[0][0] {
+            return p[0][1];
+        }
+        for w in p.windows(2) {
+            let ([t0, u0], [t1, u1]) = (w[0], w[1]);
+            if t <= t1 {
+                return if t1 > t0 {
+                    u0 + (u1 - u0) * (t - t0) / (t1 - t0)
+                } else {
+                    u1
+                };
+            }
+        }
+        p[p.len() - 1][1]
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+pub struct Initial {
+    pub activation: f64,
+}
+
+/// A dynamic case (`dynNN.json`).
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+pub struct DynamicCase {
+    pub muscle: String,
+    pub max_isometric_force: f64,
+    pub optimal_fiber_length: f64,
+    pub tendon_slack_length: f64,
+    pub pennation_angle_at_optimal: f64,
+    pub fiber_damping: f64,
+    pub activation_time_constant: f64,
+    pub deactivation_time_constant: f64,
+    pub minimum_activation: f64,
+    pub mtu_length: Sine,
+    pub excitation: PiecewiseLinear,
+    pub initial: Initial,
+    /// Simulated time (s); the reference runs 1 s.
+    #[serde(default = "one")]
+    pub duration: f64,
+    /// Output interval (s); the reference reports every 1 ms.
+    #[serde(default = "millisecond")]
+    pub output_interval: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn millisecond() -> f64 {
+    1e-3
+}
+
+impl Drive for DynamicCase {
+    fn path(&self, t: f64) -> (f64, f64) {
+        let s = &self.mtu_length;
+        let w = 2.0 * std::f64::consts::PI * s.frequency_hz;
+        let arg = w * t + s.phase;
+        (
+            s.offset + s.amplitude * arg.sin(),
+            s.amplitude * w * arg.cos(),
+        )
+    }
+    fn excitation(&self, t: f64) -> f64 {
+        self.excitation.at(t)
+    }
+}
+
+/// The columns of the reference's dynamic CSVs, in order.
+pub const DYNAMIC_COLUMNS: [&str; 15] = [
+    "time",
+    "excitation",
+    "activation",
+    "fiber_length",
+    "pennation_angle",
+    "tendon_length",
+    "tendon_force",
+    "fiber_velocity",
+    "normalized_fiber_velocity",
+    "active_fiber_force",
+    "passive_fiber_elastic_force",
+    "passive_fiber_damping_force",
+    "active_force_length_multiplier",
+    "force_velocity_multiplier",
+    "fiber_length_along_tendon",
+];
+
+/// One output row of a dynamic simulation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub time: f64,
+    pub excitation: f64,
+    pub outputs: MillardOutputs,
+}
+
+impl Sample {
+    fn fields(&self) -> Vec<String> {
+        let o = &self.outputs;
+        [
+            self.time,
+            self.excitation,
+            o.activation,
+            o.fiber_length,
+            o.pennation_angle,
+            o.tendon_length,
+            o.tendon_force,
+            o.fiber_velocity,
+            o.normalized_fiber_velocity,
+            o.active_fiber_force,
+            o.passive_fiber_elastic_force,
+            o.passive_fiber_damping_force,
+            o.active_force_length_multiplier,
+            o.force_velocity_multiplier,
+            o.fiber_length_along_tendon,
+        ]
+        .iter()
+        .map(|&x| csv::num(x))
+        .collect()
+    }
+}
+
+/// Errors of the case runner.
+#[derive(Debug, thiserror::Error)]
+pub enum CaseError {
+    #[error(transparent)]
+    Io(#[from] IoError),
+    #[error(transparent)]
+    Muscle(#[from] MuscleError),
+    #[error("{path}: {message}")]
+    Format { path: String, message: String },
+}
+
+impl DynamicCase {
+    /// Reads a case file (JSON).
+    pub fn read(path: &Path) -> Result<DynamicCase, CaseError> {
+        let text = std::fs::read_to_string(path).map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let case: DynamicCase = serde_json::from_str(&text).map_err(|e| CaseError::Format {
+            path: path.display().to_string(),
+            message: format!("line {}, column {}: {e}", e.line(), e.column()),
+        })?;
+        let bad = |message: &str| CaseError::Format {
+            path: path.display().to_string(),
+            message: message.to_owned(),
+        };
+        if case.excitation.points.is_empty() {
+            return Err(bad("excitation has no points"));
+        }
+        if !(case.duration > 0.0 && case.output_interval > 0.0) {
+            return Err(bad("duration and output_interval must be positive"));
+        }
+        Ok(case)
+    }
+
+    /// The muscle of this case.
+    pub fn muscle(&self) -> Result<Millard, MuscleError> {
+        let mut p = MillardParams::new(
+            &self.muscle,
+            self.max_isometric_force,
+            self.optimal_fiber_length,
+            self.tendon_slack_length,
+            self.pennation_angle_at_optimal,
+        );
+        p.fiber_damping = self.fiber_damping;
+        p.activation_time_constant = self.activation_time_constant;
+        p.deactivation_time_constant = self.deactivation_time_constant;
+        p.minimum_activation = self.minimum_activation;
+        Millard::new(p)
+    }
+
+    /// Starts from static equilibrium at the initial activation, integrates with `tol`, and
+    /// reports every `output_interval`.
+    pub fn simulate(&self, tol: &Tolerance) -> Result<Vec<Sample>, MuscleError> {
+        let m = self.muscle()?;
+        let (lmt0, _) = self.path(0.0);
+        let a0 = self.initial.activation;
+        let eq = m.equilibrium(a0, lmt0, 0.0)?;
+        let mut state = MuscleState::new(0.0, a0, eq.fiber_length);
+        let n = (self.duration / self.output_interval).round() as usize;
+        let mut out = Vec::with_capacity(n + 1);
+        for i in 0..=n {
+            let t = i as f64 * self.output_interval;
+            if i > 0 {
+                m.integrate_to(&mut state, t, self, tol)?;
+            }
+            let (lmt, vmt) = self.path(t);
+            let outputs = m.outputs(state.activation, state.fiber_length, lmt, vmt)?;
+            out.push(Sample {
+                time: t,
+                excitation: self.excitation(t),
+                outputs,
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// Writes simulated samples with the reference's columns.
+pub fn write_samples(path: &Path, samples: &[Sample], overwrite: bool) -> Result<(), IoError> {
+    csv::write(
+        path,
+        &DYNAMIC_COLUMNS,
+        samples.iter().map(Sample::fields),
+        overwrite,
+    )
+}
+
+/// Input columns of `static.csv`.
+pub const STATIC_INPUTS: [&str; 9] = [
+    "muscle",
+    "max_isometric_force",
+    "optimal_fiber_length",
+    "tendon_slack_length",
+    "pennation_angle_at_optimal",
+    "fiber_damping",
+    "mtu_length",
+    "mtu_speed",
+    "activation_in",
+];
+
+/// Output columns of `static.csv`.
+pub const STATIC_OUTPUTS: [&str; 12] = [
+    "activation",
+    "fiber_length",
+    "pennation_angle",
+    "tendon_length",
+    "tendon_force",
+    "fiber_velocity",
+    "normalized_fiber_velocity",
+    "active_fiber_force",
+    "passive_fiber_elastic_force",
+    "passive_fiber_damping_force",
+    "active_force_length_multiplier",
+    "force_velocity_multiplier",
+];
+
+/// Static equilibrium (OpenSim's `equilibrateMuscles`) for every row of a table with the input
+/// columns; returns the outputs of each row in `STATIC_OUTPUTS` order.
+pub fn solve_static(table: &csv::Table) -> Result<Vec<(String, MillardOutputs)>, CaseError> {
+    let idx: Vec<usize> = STATIC_INPUTS
+        .iter()
+        .map(|c| table.column_index(c))
+        .collect::<Result<_, _>>()?;
+    let mut out = Vec::with_capacity(table.rows.len());
+    for r in 0..table.rows.len() {
+        let name = table.rows[r][idx[0]].clone();
+        let v: Vec<f64> = idx[1..]
+            .iter()
+            .map(|&c| table.number(r, c))
+            .collect::<Result<_, _>>()?;
+        let mut p = MillardParams::new(&name, v[0], v[1], v[2], v[3]);
+        p.fiber_damping = v[4];
+        let m = Millard::new(p)?;
+        let (lmt, vmt, a) = (v[5], v[6], v[7]);
+        let eq = m.equilibrium(a, lmt, vmt)?;
+        out.push((name, m.outputs(a, eq.fiber_length, lmt, vmt)?));
+    }
+    Ok(out)
+}
+
+/// Writes the input table back with the output columns filled.
+pub fn write_static(
+    path: &Path,
+    table: &csv::Table,
+    solved: &[(String, MillardOutputs)],
+    overwrite: bool,
+) -> Result<(), IoError> {
+    let idx: Vec<usize> = STATIC_INPUTS
+        .iter()
+        .map(|c| table.column_index(c))
+        .collect::<Result<_, _>>()?;
+    let headers: Vec<&str> = STATIC_INPUTS
+        .iter()
+        .chain(STATIC_OUTPUTS.iter())
+        .copied()
+        .collect();
+    let rows = solved.iter().enumerate().map(|(r, (_, o))| {
+        let mut row: Vec<String> = idx.iter().map(|&c| table.rows[r][c].clone()).collect();
+        row.extend(
+            [
+                o.activation,
+                o.fiber_length,
+                o.pennation_angle,
+                o.tendon_length,
+                o.tendon_force,
+                o.fiber_velocity,
+                o.normalized_fiber_velocity,
+                o.active_fiber_force,
+                o.passive_fiber_elastic_force,
+                o.passive_fiber_damping_force,
+                o.active_force_length_multiplier,
+                o.force_velocity_multiplier,
+            ]
+            .iter()
+            .map(|&x| csv::num(x)),
+        );
+        row
+    });
+    csv::write(path, &headers, rows, overwrite)
+}

@@ -1,0 +1,185 @@
+//! Initial fiber equilibrium, as OpenSim's `estimateMuscleFiberState` (called by
+//! `computeInitialFiberEquilibrium` and `equilibrateMuscles`): Newton on the fiber length until
+//! the fiber force along the tendon equals the tendon force, starting from a tendon stretched
+//! by 1%. With a non-zero path speed the speed is shared between fiber and tendon by their
+//! stiffnesses in series.
+
+use super::params::Millard;
+use crate::muscle::MuscleError;
+
+/// How an equilibrium solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum EquilibriumStatus {
+    Converged,
+    /// The fiber is at its minimum length; the tendon force is the one at that length.
+    AtMinimumLength,
+}
+
+/// Result of an equilibrium solve.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Equilibrium {
+    pub status: EquilibriumStatus,
+    pub fiber_length: f64,
+    pub fiber_velocity: f64,
+    pub tendon_force: f64,
+    pub iterations: usize,
+    /// Remaining force error (N).
+    pub error: f64,
+}
+
+/// A fixed sequence replaces OpenSim's `rand()` perturbation on stagnation, so results are
+/// reproducible; it is only reached when the Newton derivative vanishes.
+const PERTURBATIONS: [f64; 4] = [0.5, -0.5, 0.25, -0.25];
+
+impl Millard {
+    /// Fiber length (and velocity) in equilibrium with the tendon at `activation`, MTU length
+    /// and speed. Tolerance 1e-8 Fiso, at most 200 iterations, as OpenSim.
+    pub fn equilibrium(
+        &self,
+        activation: f64,
+        mtu_length: f64,
+        mtu_speed: f64,
+    ) -> Result<Equilibrium, MuscleError> {
+        let p = &self.params;
+        for (what, v) in [
+            ("activation", activation),
+            ("mtu_length", mtu_length),
+            ("mtu_speed", mtu_speed),
+        ] {
+            if !v.is_finite() {
+                return Err(MuscleError::NonFinite {
+                    muscle: p.name.clone(),
+                    what,
+                });
+            }
+        }
+        if !(0.0..=1.0).contains(&activation) {
+            return Err(MuscleError::Activation {
+                muscle: p.name.clone(),
+                value: activation,
+            });
+        }
+        if mtu_length <= self.min_fiber_length_along_tendon {
+            return Err(MuscleError::MtuTooShort {
+                muscle: p.name.clone(),
+                mtu_length,
+                min: self.min_fiber_length_along_tendon,
+            });
+        }
+        let static_solution = mtu_speed.abs() < f64::EPSILON;
+        let (fiso, lopt, lts, vmax) = (
+            p.max_isometric_force,
+            p.optimal_fiber_length,
+            p.tendon_slack_length,
+            p.max_contraction_velocity,
+        );
+        let tol = (1e-8 * fiso).max(f64::EPSILON * 10.0);
+        let max_iter = 200;
+        let a = self.clamp_activation(activation);
+        let c = &self.curves;
+        let pen = &self.pennation;
+
+        let mut tl = lts * 1.01;
+        let mut lce = pen.fiber_length(mtu_length, tl).max(self.min_fiber_length);
+        let mut phi = pen.angle(lce);
+        let (mut sin_phi, mut cos_phi) = phi.sin_cos();
+        let mut tl_n = tl / lts;
+        let mut lce_n = lce / lopt;
+        let mut dtl = 0.0;
+        let mut dlce = if static_solution {
+            0.0
+        } else {
+            (mtu_speed - dtl) * cos_phi
+        };
+        let mut dlce_n = if static_solution {
+            0.0
+        } else {
+            dlce / (vmax * lopt)
+        };
+        let beta = p.fiber_damping;
+
+        let (mut iter, mut min_ctr) = (0usize, 0usize);
+        let mut ferr = 10.0_f64;
+        let mut fse = 0.0;
+        while ferr.abs() > tol && iter < max_iter && min_ctr < 10 {
+            let (fal, dfal, _) = c.active_force_length.eval(lce_n);
+            let (fpe, dfpe, _) = c.fiber_force_length.eval(lce_n);
+            let (fse_now, dfse, _) = c.tendon_force_length.eval(tl_n);
+            fse = fse_now;
+            let fv = if static_solution {
+                1.0
+            } else {
+                c.force_velocity.value(dlce_n)
+            };
+            let fm = fiso * (a * fal * fv + fpe + beta * dlce_n);
+            ferr = fm * cos_phi - fse * fiso;
+
+            // calcFiberStiffness, calc_DFiberForceAT_DFiberLength(AT), calc_DTendonForce_DFiberLength
+            let dfm_dlce = fiso * (a * dfal * fv + dfpe) / lopt;
+            let dphi_dlce = pen.dangle_dlength(lce);
+            let dfmat_dlce = dfm_dlce * cos_phi + fm * (-sin_phi * dphi_dlce);
+            let dlceat_dlce = cos_phi - lce * sin_phi * dphi_dlce;
+            let dfmat_dlceat = dfmat_dlce / dlceat_dlce;
+            let dft_dtl = dfse * fiso / lts;
+            let dtl_dlce = -dlceat_dlce;
+            let dft_dlce = dft_dtl * dtl_dlce;
+            let dferr_dlce = dfmat_dlce - dft_dlce;
+
+            if ferr.abs() > tol {
+                if dferr_dlce.abs() > f64::EPSILON {
+                    lce -= ferr / dferr_dlce;
+                } else {
+                    lce += 0.5 * PERTURBATIONS[iter % PERTURBATIONS.len()] * lopt;
+                }
+                if (lce <= self.min_fiber_length && dlce_n <= 0.0) || lce < self.min_fiber_length {
+                    min_ctr += 1;
+                    lce = self.min_fiber_length;
+                }
+                phi = pen.angle(lce);
+                (sin_phi, cos_phi) = phi.sin_cos();
+                tl = mtu_length - lce * cos_phi;
+                lce_n = lce / lopt;
+                tl_n = tl / lts;
+                if !static_solution {
+                    dtl = if (dfmat_dlceat + dft_dtl).abs() > f64::EPSILON && tl_n > 1.0 {
+                        let ke = (dfmat_dlceat * dft_dtl) / (dfmat_dlceat + dft_dtl);
+                        ke * mtu_speed / dft_dtl
+                    } else {
+                        mtu_speed
+                    };
+                    dlce = (mtu_speed - dtl) * cos_phi;
+                    dlce_n = dlce / (vmax * lopt);
+                }
+            }
+            iter += 1;
+        }
+
+        if ferr.abs() < tol {
+            return Ok(Equilibrium {
+                status: EquilibriumStatus::Converged,
+                fiber_length: lce,
+                fiber_velocity: dlce,
+                tendon_force: fse * fiso,
+                iterations: iter,
+                error: ferr,
+            });
+        }
+        if iter < max_iter {
+            let lce = self.min_fiber_length;
+            let cos_phi = pen.angle(lce).cos();
+            let tl = mtu_length - lce * cos_phi;
+            return Ok(Equilibrium {
+                status: EquilibriumStatus::AtMinimumLength,
+                fiber_length: lce,
+                fiber_velocity: 0.0,
+                tendon_force: c.tendon_force_length.value(tl / lts) * fiso,
+                iterations: iter,
+                error: ferr,
+            });
+        }
+        Err(MuscleError::NoConvergence {
+            muscle: p.name.clone(),
+            what: "initial fiber equilibrium",
+        })
+    }
+}
