@@ -1,7 +1,10 @@
 //! Readers and writers for OpenSim files, usable on their own (no dependency on musclebench):
-//! Storage tables (`.mot`, `.sto`) now; `.trc` markers, `.osim` muscles and model conversion to
-//! MJCF build on it.
+//! Storage tables (`.mot`, `.sto`) and the muscles of `.osim` models; `.trc` markers and model
+//! conversion to MJCF build on them.
 
+pub mod osim;
 pub mod storage;
+pub mod xml;
 
+pub use osim::{OsimError, OsimMuscle, read_muscles};
 pub use storage::{Storage, StorageError};

@@ -3,6 +3,7 @@
 //! asked to.
 
 pub mod csv;
+pub mod hfd;
 
 use std::path::{Path, PathBuf};
 

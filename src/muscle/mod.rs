@@ -6,6 +6,7 @@
 
 pub mod millard;
 pub mod mujoco;
+pub mod sources;
 
 /// Errors of the muscle models; each names the muscle.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

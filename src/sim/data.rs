@@ -82,6 +82,11 @@ impl Data {
         Ok(())
     }
 
+    /// Time derivatives of the activations, from the last forward pass.
+    pub fn act_dot(&self) -> &[f64] {
+        self.raw.act_dot()
+    }
+
     /// Sets actuator activations (for muscles, the activation state).
     pub fn set_act(&mut self, act: &[f64]) -> Result<(), SimError> {
         check(&self.model, "act", act, self.raw.act().len())?;

@@ -55,6 +55,8 @@ pub struct ActuatorInfo {
     pub tendon: Option<usize>,
     /// Index of its row in `actuator_length`, `actuator_force` and the moment matrix.
     pub output: usize,
+    /// Index of its activation state in `act`, when it has one.
+    pub act: Option<usize>,
 }
 
 /// A tendon (spatial or fixed).
@@ -140,6 +142,7 @@ impl Index {
                     is_muscle,
                     tendon,
                     output: m.actuator_outadr()[a] as usize,
+                    act: (m.actuator_actnum()[a] > 0).then(|| m.actuator_actadr()[a] as usize),
                 }
             })
             .collect();

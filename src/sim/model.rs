@@ -131,6 +131,10 @@ impl Model {
     pub fn nsite(&self) -> usize {
         self.raw.ffi().nsite as usize
     }
+    /// Number of activation states (`na`).
+    pub fn act_len(&self) -> usize {
+        self.raw.ffi().na as usize
+    }
     /// Simulation time step (s).
     pub fn timestep(&self) -> f64 {
         self.raw.opt().timestep

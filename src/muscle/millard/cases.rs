@@ -330,3 +330,35 @@ pub fn write_static(
     });
     csv::write(path, &headers, rows, overwrite)
 }
+
+/// Samples of the default curves of a damped and an undamped muscle, in the layout of the
+/// reference's `curves.json`: `{mode: {fiber_damping, curve: [[x, value, derivative], ...]}}`.
+pub fn curve_samples() -> serde_json::Value {
+    use super::curves::{CurveParams, CurveSet};
+    let grid = |lo: f64, step: f64, n: usize| (0..n).map(move |i| lo + i as f64 * step);
+    let mut root = serde_json::Map::new();
+    for (mode, damping) in [("damped", 0.1), ("undamped", 0.0)] {
+        let set = CurveSet::build(
+            &CurveParams::default(),
+            damping >= super::params::MIN_NONZERO_DAMPING,
+        );
+        let sample = |c: &super::bezier::Curve, xs: &mut dyn Iterator<Item = f64>| {
+            xs.map(|x| {
+                let (v, d, _) = c.eval(x);
+                serde_json::json!([x, v, d])
+            })
+            .collect::<Vec<_>>()
+        };
+        root.insert(
+            mode.to_owned(),
+            serde_json::json!({
+                "fiber_damping": damping,
+                "active_force_length": sample(&set.active_force_length, &mut grid(0.3, 0.025, 69)),
+                "force_velocity": sample(&set.force_velocity, &mut grid(-1.2, 0.05, 49)),
+                "fiber_force_length": sample(&set.fiber_force_length, &mut grid(0.9, 0.025, 45)),
+                "tendon_force_length": sample(&set.tendon_force_length, &mut grid(0.99, 0.002, 46)),
+            }),
+        );
+    }
+    serde_json::Value::Object(root)
+}

@@ -1,0 +1,270 @@
+//! Millard parameters for the muscles of an MJCF model, and which source gave each one.
+//!
+//! - Fiso: the MJCF muscle's peak force (`gainprm` force, or scale/acc0).
+//! - Optimal fiber length and tendon slack length: by default the rigid-consistent pair from
+//!   the MJCF normalisation (lopt = L0, lts = LR0 - L0 range0), so the elastic model works
+//!   over the same operating range as MuJoCo's; optionally from the OpenSim or HyFyDy model.
+//! - Pennation (MJCF has none): from the OpenSim model by name (MyoSuite's legs derive from
+//!   Rajagopal 2016 and share its names), else from HyFyDy's H2190 through the group map
+//!   (`mjcf/muscle_map.json`), else 0.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use opensim_convert::OsimMuscle;
+
+use super::millard::{MillardParams, params::max_pennation_angle};
+use super::mujoco::RigidMuscle;
+use crate::io::hfd::HfdMuscle;
+use crate::sim::Model;
+
+/// Where one parameter came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    Mjcf,
+    /// The MJCF normalisation implies a tendon slack length <= 0 (MuJoCo's default ranges on
+    /// short fascicles): lengths re-split so the MTU length at MuJoCo's optimum is kept, with
+    /// a tendon of `SHORT_TENDON_FRACTION` of it.
+    #[serde(rename = "mjcf-optimum")]
+    MjcfOptimum,
+    Osim,
+    Hfd,
+    Default,
+}
+
+impl Source {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Source::Mjcf => "mjcf",
+            Source::MjcfOptimum => "mjcf-optimum",
+            Source::Osim => "osim",
+            Source::Hfd => "hfd",
+            Source::Default => "default",
+        }
+    }
+}
+
+/// Tendon share of the MTU length at optimum where the rigid-consistent split is non-physical.
+pub const SHORT_TENDON_FRACTION: f64 = 0.1;
+
+/// Which model supplies optimal fiber and tendon slack lengths.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum LengthSource {
+    /// Rigid-consistent lengths from the MJCF normalisation (default).
+    Mjcf,
+    /// From the OpenSim model, where it has the muscle.
+    Osim,
+    /// From the HyFyDy model, where the group map reaches one of its muscles.
+    Hfd,
+}
+
+/// The parameters of one muscle with their sources.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SourcedParams {
+    pub params: MillardParams,
+    pub fiso: Source,
+    pub lengths: Source,
+    pub pennation: Source,
+    /// The muscle of the OpenSim or HyFyDy model that was matched, if any.
+    pub matched_osim: Option<String>,
+    pub matched_hfd: Option<String>,
+}
+
+/// MyoSuite muscle names to H2190 muscle names, per side, from the group map.
+#[derive(Debug, Clone, Default)]
+pub struct MuscleMap {
+    exact: HashMap<String, String>,
+    /// (MyoSuite name prefix, H2190 muscle), for fascicle groups such as `QL_*`.
+    prefixes: Vec<(String, String)>,
+}
+
+/// Errors reading the group map.
+#[derive(Debug, thiserror::Error)]
+pub enum MapError {
+    #[error("{}: {message}", path.display())]
+    Format {
+        path: std::path::PathBuf,
+        message: String,
+    },
+}
+
+impl MuscleMap {
+    /// Reads `h2190_to_myosuite_all` from a map in the layout of `mjcf/muscle_map.json`.
+    pub fn read(path: &Path) -> Result<MuscleMap, MapError> {
+        let bad = |message: String| MapError::Format {
+            path: path.to_path_buf(),
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        let json: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| bad(format!("line {}, column {}: {e}", e.line(), e.column())))?;
+        let all = json["h2190_to_myosuite_all"]
+            .as_object()
+            .ok_or_else(|| bad("no object `h2190_to_myosuite_all`".into()))?;
+        let mut map = MuscleMap::default();
+        for (h2190, targets) in all {
+            if h2190.starts_with('_') {
+                continue;
+            }
+            // "add_mag1_r|add_mag2_r|add_mag3_r": the first stands for the group.
+            let h = h2190.split('|').next().unwrap_or(h2190).to_owned();
+            for t in targets
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|t| t.as_str())
+            {
+                if t.contains("not in H2190") {
+                    continue;
+                }
+                let t = t.trim_start_matches("(torso)").trim();
+                let first = t.split_whitespace().next().unwrap_or("");
+                if let Some(prefix) = first.strip_suffix('*') {
+                    map.prefixes.push((prefix.to_owned(), h.clone()));
+                } else if t.contains("...") {
+                    let prefix = first.split_inclusive('_').next().unwrap_or(first);
+                    map.prefixes.push((prefix.to_owned(), h.clone()));
+                } else if !first.is_empty() {
+                    map.exact.insert(first.to_owned(), h.clone());
+                }
+            }
+        }
+        Ok(map)
+    }
+
+    /// The map committed with the project.
+    pub fn builtin() -> Result<MuscleMap, MapError> {
+        MuscleMap::read(&Path::new(env!("CARGO_MANIFEST_DIR")).join("mjcf/muscle_map.json"))
+    }
+
+    /// The H2190 muscle for a MyoSuite muscle (either side).
+    pub fn h2190(&self, myosuite: &str) -> Option<String> {
+        let (stem, side) = if let Some(s) = myosuite.strip_suffix("_l") {
+            (format!("{s}_r"), "_l")
+        } else {
+            (myosuite.to_owned(), "_r")
+        };
+        let hit = self.exact.get(&stem).cloned().or_else(|| {
+            self.prefixes
+                .iter()
+                .find(|(p, _)| stem.starts_with(p.as_str()))
+                .map(|(_, h)| h.clone())
+        })?;
+        Some(match hit.strip_suffix("_r") {
+            Some(base) => format!("{base}{side}"),
+            None => hit,
+        })
+    }
+}
+
+/// Millard parameters for every muscle of `model`, from the given sources.
+pub fn millard_params(
+    model: &Model,
+    osim: &[OsimMuscle],
+    hfd: &[HfdMuscle],
+    map: &MuscleMap,
+    lengths: LengthSource,
+) -> Vec<SourcedParams> {
+    let osim: HashMap<&str, &OsimMuscle> = osim.iter().map(|m| (m.name.as_str(), m)).collect();
+    let hfd: HashMap<&str, &HfdMuscle> = hfd.iter().map(|m| (m.name.as_str(), m)).collect();
+    let max_pen = max_pennation_angle();
+    model
+        .index()
+        .muscles()
+        .into_iter()
+        .map(|a| {
+            let name = model.index().actuators[a].name.clone();
+            let rigid = RigidMuscle::new(model.muscle_params(a).expect("a muscle"));
+            let o = osim.get(name.as_str()).copied();
+            let h_name = map.h2190(&name);
+            let h = h_name.as_deref().and_then(|n| hfd.get(n).copied());
+            let (mut lopt, mut lts, mut lsrc) = (
+                rigid.optimal_fiber_length(),
+                rigid.tendon_slack_length(),
+                Source::Mjcf,
+            );
+            match (lengths, o, h) {
+                (LengthSource::Osim, Some(o), _) => {
+                    (lopt, lts, lsrc) =
+                        (o.optimal_fiber_length, o.tendon_slack_length, Source::Osim)
+                }
+                (LengthSource::Hfd, _, Some(h)) => {
+                    (lopt, lts, lsrc) = (h.optimal_fiber_length, h.tendon_slack_length, Source::Hfd)
+                }
+                _ => {}
+            }
+            if lsrc == Source::Mjcf && lts <= 0.0 {
+                // MTU length at which MuJoCo's normalised length is 1.
+                let mtu_opt = lts + lopt;
+                (lopt, lts, lsrc) = (
+                    (1.0 - SHORT_TENDON_FRACTION) * mtu_opt,
+                    SHORT_TENDON_FRACTION * mtu_opt,
+                    Source::MjcfOptimum,
+                );
+            }
+            let (pen, psrc) = match (o, h) {
+                (Some(o), _) if o.pennation_angle_at_optimal < max_pen => {
+                    (o.pennation_angle_at_optimal, Source::Osim)
+                }
+                (_, Some(h)) if h.pennation_angle < max_pen => (h.pennation_angle, Source::Hfd),
+                _ => (0.0, Source::Default),
+            };
+            SourcedParams {
+                params: MillardParams::new(&name, rigid.max_isometric_force(), lopt, lts, pen),
+                fiso: Source::Mjcf,
+                lengths: lsrc,
+                pennation: psrc,
+                matched_osim: o.map(|m| m.name.clone()),
+                matched_hfd: h.map(|m| m.name.clone()),
+            }
+        })
+        .collect()
+}
+
+/// The table as CSV rows (header first).
+pub fn table_rows(rows: &[SourcedParams]) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let header = vec![
+        "muscle",
+        "max_isometric_force",
+        "fiso_source",
+        "optimal_fiber_length",
+        "tendon_slack_length",
+        "lengths_source",
+        "pennation_angle_at_optimal",
+        "pennation_source",
+        "osim_muscle",
+        "hfd_muscle",
+    ];
+    let body = rows
+        .iter()
+        .map(|r| {
+            let p = &r.params;
+            vec![
+                p.name.clone(),
+                crate::io::csv::num(p.max_isometric_force),
+                r.fiso.as_str().into(),
+                crate::io::csv::num(p.optimal_fiber_length),
+                crate::io::csv::num(p.tendon_slack_length),
+                r.lengths.as_str().into(),
+                crate::io::csv::num(p.pennation_angle_at_optimal),
+                r.pennation.as_str().into(),
+                r.matched_osim.clone().unwrap_or_default(),
+                r.matched_hfd.clone().unwrap_or_default(),
+            ]
+        })
+        .collect();
+    (header, body)
+}
+
+/// `../shared/data/opensim-models/Rajagopal/Rajagopal2016.osim` beside the checkout.
+pub fn default_osim() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/opensim-models/Rajagopal/Rajagopal2016.osim")
+}
+
+/// `../shared/data/scone/H2190v2k.hfd` beside the checkout.
+pub fn default_hfd() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/scone/H2190v2k.hfd")
+}
