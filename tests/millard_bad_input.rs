@@ -85,3 +85,41 @@ fn a_slack_muscle_clamps_at_its_minimum_length_with_finite_outputs() {
     assert_eq!(o.tendon_force, 0.0);
     assert!(o.clamped && o.fiber_velocity == 0.0);
 }
+
+#[test]
+fn rigid_tendon_is_the_limit_of_a_stiff_elastic_tendon() {
+    // Closed-form expectation: as the tendon's strain at Fiso goes to 0, the elastic model's
+    // static tendon force tends to the rigid-tendon model's at the same MTU length.
+    let mut stiff = MillardParams::new("stiff", 1000.0, 0.1, 0.2, 0.2);
+    stiff.curves.tendon_force_length.strain_at_one_norm_force = 1e-5;
+    stiff.curves.tendon_force_length.stiffness_at_one_norm_force = 1.375 / 1e-5;
+    let mut rigid = stiff.clone();
+    rigid.ignore_tendon_compliance = true;
+    let (stiff, rigid) = (Millard::new(stiff).unwrap(), Millard::new(rigid).unwrap());
+    for (a, lmt) in [(0.2, 0.29), (0.6, 0.30), (1.0, 0.31)] {
+        let e = stiff.equilibrium(a, lmt, 0.0).unwrap();
+        let fe = stiff
+            .outputs(a, e.fiber_length, lmt, 0.0)
+            .unwrap()
+            .tendon_force;
+        let r = rigid.outputs(a, 0.0, lmt, 0.0).unwrap();
+        assert!(
+            (fe - r.tendon_force).abs() < 2e-3 * 1000.0,
+            "a={a}: elastic {fe} vs rigid {}",
+            r.tendon_force
+        );
+        assert!(
+            (e.fiber_length - r.fiber_length).abs() < 1e-5,
+            "fiber length"
+        );
+        // The rigid model's fiber length is the path minus the slack tendon.
+        let along = lmt - 0.2;
+        assert!(
+            (r.fiber_length - (along * along + (0.1 * 0.2f64.sin()).powi(2)).sqrt()).abs() < 1e-12
+        );
+    }
+    // With a rigid tendon the fiber length is no state: its derivative is 0.
+    let d = rigid.derivatives(0.3, 0.12, 0.8, 0.30, 0.2).unwrap();
+    assert_eq!(d[1], 0.0);
+    assert!(d[0] > 0.0);
+}

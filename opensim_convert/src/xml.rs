@@ -61,13 +61,11 @@ impl Element {
 
 /// Parses XML text; `path` names the file in errors.
 pub fn parse(text: &str, path: &Path) -> Result<Element, XmlError> {
-    let line_of = |pos: usize| {
-        text.as_bytes()[..pos.min(text.len())]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1
-    };
+    // Line starts, so a byte offset maps to its line by binary search.
+    let starts: Vec<usize> = std::iter::once(0)
+        .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+        .collect();
+    let line_of = |pos: usize| starts.partition_point(|&s| s <= pos.min(text.len()));
     let err = |pos: usize, message: String| XmlError {
         path: path.to_path_buf(),
         line: line_of(pos),

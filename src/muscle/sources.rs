@@ -45,7 +45,8 @@ impl Source {
     }
 }
 
-/// Tendon share of the MTU length at optimum where the rigid-consistent split is non-physical.
+/// Tendon share of the MTU length at optimum given where the rigid-consistent split is
+/// non-physical; tendons of this share or shorter are modelled as rigid.
 pub const SHORT_TENDON_FRACTION: f64 = 0.1;
 
 /// Which model supplies optimal fiber and tendon slack lengths.
@@ -211,8 +212,13 @@ pub fn millard_params(
                 (_, Some(h)) if h.pennation_angle < max_pen => (h.pennation_angle, Source::Hfd),
                 _ => (0.0, Source::Default),
             };
+            let mut params = MillardParams::new(&name, rigid.max_isometric_force(), lopt, lts, pen);
+            // A tendon this short stretches by under 0.5% of the MTU at Fiso: treat it as rigid
+            // (OpenSim's ignore_tendon_compliance) rather than integrate a stiff ODE for nothing.
+            params.ignore_tendon_compliance =
+                lts <= SHORT_TENDON_FRACTION * (lts + lopt) * (1.0 + 1e-12);
             SourcedParams {
-                params: MillardParams::new(&name, rigid.max_isometric_force(), lopt, lts, pen),
+                params,
                 fiso: Source::Mjcf,
                 lengths: lsrc,
                 pennation: psrc,
@@ -234,6 +240,7 @@ pub fn table_rows(rows: &[SourcedParams]) -> (Vec<&'static str>, Vec<Vec<String>
         "lengths_source",
         "pennation_angle_at_optimal",
         "pennation_source",
+        "tendon",
         "osim_muscle",
         "hfd_muscle",
     ];
@@ -250,6 +257,12 @@ pub fn table_rows(rows: &[SourcedParams]) -> (Vec<&'static str>, Vec<Vec<String>
                 r.lengths.as_str().into(),
                 crate::io::csv::num(p.pennation_angle_at_optimal),
                 r.pennation.as_str().into(),
+                if p.ignore_tendon_compliance {
+                    "rigid"
+                } else {
+                    "elastic"
+                }
+                .into(),
                 r.matched_osim.clone().unwrap_or_default(),
                 r.matched_hfd.clone().unwrap_or_default(),
             ]

@@ -6,11 +6,47 @@
 //! is where the two tangent lines meet and c = 0.1 + 0.8 curviness. Outside its domain a curve
 //! continues linearly with its end slopes.
 
-/// One quintic Bezier section: six x and six y control values.
+/// One quintic Bezier section: six x and six y control values, plus the same polynomials in
+/// power form and a table of u over x for a close first guess (both derived once, at build).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Section {
     pub x: [f64; 6],
     pub y: [f64; 6],
+    cx: [f64; 6],
+    cy: [f64; 6],
+    /// u at x = x0 + k (x5 - x0) / TABLE, k = 0..=TABLE, and du/dx there: a cubic Hermite
+    /// guess from them is within about 1e-7 of the root, one Newton step from round-off.
+    u_of_x: [f64; TABLE + 1],
+    dudx: [f64; TABLE + 1],
+}
+
+const TABLE: usize = 256;
+
+/// Bernstein control values to power-basis coefficients c0..c5 (B(u) = sum c_k u^k).
+fn power_basis(p: &[f64; 6]) -> [f64; 6] {
+    [
+        p[0],
+        5.0 * (p[1] - p[0]),
+        10.0 * (p[2] - 2.0 * p[1] + p[0]),
+        10.0 * (p[3] - 3.0 * p[2] + 3.0 * p[1] - p[0]),
+        5.0 * (p[4] - 4.0 * p[3] + 6.0 * p[2] - 4.0 * p[1] + p[0]),
+        p[5] - 5.0 * p[4] + 10.0 * p[3] - 10.0 * p[2] + 5.0 * p[1] - p[0],
+    ]
+}
+
+#[inline]
+fn horner(c: &[f64; 6], u: f64) -> f64 {
+    ((((c[5] * u + c[4]) * u + c[3]) * u + c[2]) * u + c[1]) * u + c[0]
+}
+
+#[inline]
+fn horner_d1(c: &[f64; 6], u: f64) -> f64 {
+    (((5.0 * c[5] * u + 4.0 * c[4]) * u + 3.0 * c[3]) * u + 2.0 * c[2]) * u + c[1]
+}
+
+#[inline]
+fn horner_d2(c: &[f64; 6], u: f64) -> f64 {
+    ((20.0 * c[5] * u + 12.0 * c[4]) * u + 6.0 * c[3]) * u + 2.0 * c[2]
 }
 
 /// OpenSim's `scaleCurviness`: user curviness in [0, 1] to the control-point fraction.
@@ -32,93 +68,112 @@ pub fn corner(x0: f64, y0: f64, dydx0: f64, x1: f64, y1: f64, dydx1: f64, c: f64
     let y0_mid = y0 + c * (yc - y0);
     let x1_mid = x1 + c * (xc - x1);
     let y1_mid = y1 + c * (yc - y1);
-    Section {
-        x: [x0, x0_mid, x0_mid, x1_mid, x1_mid, x1],
-        y: [y0, y0_mid, y0_mid, y1_mid, y1_mid, y1],
-    }
-}
-
-/// B(u) of one coordinate.
-#[inline]
-fn value(u: f64, p: &[f64; 6]) -> f64 {
-    let v = 1.0 - u;
-    let (u2, v2) = (u * u, v * v);
-    let (u3, v3) = (u2 * u, v2 * v);
-    v3 * v2 * p[0]
-        + 5.0 * v2 * v2 * u * p[1]
-        + 10.0 * v3 * u2 * p[2]
-        + 10.0 * v2 * u3 * p[3]
-        + 5.0 * v * u2 * u2 * p[4]
-        + u3 * u2 * p[5]
-}
-
-/// dB/du of one coordinate.
-#[inline]
-fn d1(u: f64, p: &[f64; 6]) -> f64 {
-    let v = 1.0 - u;
-    let (u2, v2) = (u * u, v * v);
-    5.0 * (v2 * v2 * (p[1] - p[0])
-        + 4.0 * v2 * v * u * (p[2] - p[1])
-        + 6.0 * v2 * u2 * (p[3] - p[2])
-        + 4.0 * v * u2 * u * (p[4] - p[3])
-        + u2 * u2 * (p[5] - p[4]))
-}
-
-/// d2B/du2 of one coordinate.
-#[inline]
-fn d2(u: f64, p: &[f64; 6]) -> f64 {
-    let v = 1.0 - u;
-    20.0 * (v * v * v * (p[2] - 2.0 * p[1] + p[0])
-        + 3.0 * v * v * u * (p[3] - 2.0 * p[2] + p[1])
-        + 3.0 * v * u * u * (p[4] - 2.0 * p[3] + p[2])
-        + u * u * u * (p[5] - 2.0 * p[4] + p[3]))
+    Section::new(
+        [x0, x0_mid, x0_mid, x1_mid, x1_mid, x1],
+        [y0, y0_mid, y0_mid, y1_mid, y1_mid, y1],
+    )
 }
 
 impl Section {
-    /// The Bezier parameter u in [0, 1] with x(u) = x: bracketed Newton (x(u) is monotone on a
-    /// corner), converged to OpenSim's tolerance of 100 machine epsilons or tighter.
-    fn solve_u(&self, x: f64) -> f64 {
-        let p = &self.x;
-        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
-        // Linear first guess between the end points.
-        let span = p[5] - p[0];
-        let mut u = if span != 0.0 {
-            ((x - p[0]) / span).clamp(0.0, 1.0)
-        } else {
-            0.5
+    /// A section from its control values.
+    pub fn new(x: [f64; 6], y: [f64; 6]) -> Section {
+        let (cx, cy) = (power_basis(&x), power_basis(&y));
+        let mut s = Section {
+            x,
+            y,
+            cx,
+            cy,
+            u_of_x: [0.0; TABLE + 1],
+            dudx: [0.0; TABLE + 1],
         };
-        let tol = 100.0 * f64::EPSILON * x.abs().max(1.0);
-        for _ in 0..60 {
-            let f = value(u, p) - x;
-            if f.abs() <= tol * 1e-2 {
-                return u;
-            }
-            if f > 0.0 {
-                hi = u;
+        let (x0, x5) = (x[0], x[5]);
+        for k in 0..=TABLE {
+            let target = x0 + (x5 - x0) * k as f64 / TABLE as f64;
+            let u = s.bisect(target);
+            s.u_of_x[k] = u;
+            let d = horner_d1(&s.cx, u);
+            s.dudx[k] = if d != 0.0 { 1.0 / d } else { 0.0 };
+        }
+        s
+    }
+
+    /// u with x(u) = x by bisection (x(u) is monotone on a corner); used to build the table.
+    fn bisect(&self, x: f64) -> f64 {
+        let increasing = self.x[5] >= self.x[0];
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        for _ in 0..64 {
+            let mid = 0.5 * (lo + hi);
+            if (horner(&self.cx, mid) < x) == increasing {
+                lo = mid;
             } else {
-                lo = u;
+                hi = mid;
             }
-            let df = d1(u, p);
-            let mut next = if df != 0.0 { u - f / df } else { f64::NAN };
-            if !(next > lo && next < hi) {
-                next = 0.5 * (lo + hi);
+        }
+        0.5 * (lo + hi)
+    }
+
+    #[inline]
+    /// The Bezier parameter u in [0, 1] with x(u) = x: a cubic Hermite guess from the table,
+    /// then Newton kept inside the table's bracket (OpenSim stops at 100 machine epsilons in x).
+    fn solve_u(&self, x: f64) -> f64 {
+        let (mut u, blo, bhi) = self.guess_u(x);
+        // Quadratic convergence from the table's guess (see the test below): once a step is
+        // below 1e-7 the error left is of order 1e-14.
+        for _ in 0..12 {
+            let f = horner(&self.cx, u) - x;
+            let df = horner_d1(&self.cx, u);
+            if f == 0.0 || df == 0.0 {
+                break;
             }
-            if (next - u).abs() <= f64::EPSILON * 4.0 {
-                return next;
-            }
+            let next = (u - f / df).clamp(blo, bhi);
+            let done = (next - u).abs() <= 1e-7;
             u = next;
+            if done {
+                break;
+            }
         }
         u
+    }
+
+    /// The cubic Hermite guess of u(x) from the table, and the bracket it lies in.
+    #[inline]
+    fn guess_u(&self, x: f64) -> (f64, f64, f64) {
+        let (x0, x5) = (self.x[0], self.x[5]);
+        let span = x5 - x0;
+        if span == 0.0 {
+            return (0.5, 0.0, 1.0);
+        }
+        let s = ((x - x0) / span * TABLE as f64).clamp(0.0, TABLE as f64);
+        let k = (s as usize).min(TABLE - 1);
+        let (lo, hi) = (self.u_of_x[k], self.u_of_x[k + 1]);
+        let t = s - k as f64;
+        let hx = span / TABLE as f64;
+        let (t2, t3) = (t * t, t * t * t);
+        let u = (2.0 * t3 - 3.0 * t2 + 1.0) * lo
+            + (t3 - 2.0 * t2 + t) * hx * self.dudx[k]
+            + (-2.0 * t3 + 3.0 * t2) * hi
+            + (t3 - t2) * hx * self.dudx[k + 1];
+        let (blo, bhi) = (lo.min(hi), lo.max(hi));
+        (u.clamp(blo, bhi), blo, bhi)
+    }
+
+    /// (y, dy/dx) at x inside this section.
+    #[inline]
+    pub fn value_slope(&self, x: f64) -> (f64, f64) {
+        let u = self.solve_u(x);
+        (
+            horner(&self.cy, u),
+            horner_d1(&self.cy, u) / horner_d1(&self.cx, u),
+        )
     }
 
     /// (y, dy/dx, d2y/dx2) at x inside this section.
     pub fn eval(&self, x: f64) -> (f64, f64, f64) {
         let u = self.solve_u(x);
-        let (dx, dy) = (d1(u, &self.x), d1(u, &self.y));
-        let (ddx, ddy) = (d2(u, &self.x), d2(u, &self.y));
-        let dydx = dy / dx;
+        let (dx, dy) = (horner_d1(&self.cx, u), horner_d1(&self.cy, u));
+        let (ddx, ddy) = (horner_d2(&self.cx, u), horner_d2(&self.cy, u));
         let d2ydx2 = (ddy * dx - ddx * dy) / (dx * dx * dx);
-        (value(u, &self.y), dydx, d2ydx2)
+        (horner(&self.cy, u), dy / dx, d2ydx2)
     }
 }
 
@@ -155,7 +210,7 @@ impl Curve {
             sections: self
                 .sections
                 .iter()
-                .map(|s| Section { x: s.y, y: s.x })
+                .map(|s| Section::new(s.y, s.x))
                 .collect(),
             x0: self.y0,
             x1: self.y1,
@@ -166,6 +221,7 @@ impl Curve {
         }
     }
 
+    #[inline]
     fn section(&self, x: f64) -> &Section {
         // OpenSim's calcIndex: x0 <= x < x5, the last section also takes its end point.
         self.sections
@@ -176,12 +232,24 @@ impl Curve {
 
     /// Value at x.
     pub fn value(&self, x: f64) -> f64 {
-        self.eval(x).0
+        self.value_slope(x).0
     }
 
     /// First derivative at x.
     pub fn derivative(&self, x: f64) -> f64 {
-        self.eval(x).1
+        self.value_slope(x).1
+    }
+
+    /// (value, first derivative) at x.
+    #[inline]
+    pub fn value_slope(&self, x: f64) -> (f64, f64) {
+        if x < self.x0 {
+            (self.y0 + self.dydx0 * (x - self.x0), self.dydx0)
+        } else if x > self.x1 {
+            (self.y1 + self.dydx1 * (x - self.x1), self.dydx1)
+        } else {
+            self.section(x).value_slope(x)
+        }
     }
 
     /// (value, first derivative, second derivative) at x.
@@ -214,5 +282,36 @@ mod tests {
         assert!((fd - c.derivative(0.6)).abs() < 1e-7);
         // Linear outside.
         assert!((c.value(1.5) - (1.0 + 3.0 * 0.5)).abs() < 1e-15);
+    }
+}
+
+#[cfg(test)]
+mod guess_tests {
+    use crate::muscle::millard::curves::{CurveParams, CurveSet};
+
+    /// The Hermite table guess of u(x) is within 1e-6 of the root on every section of the
+    /// default curves, so one or two Newton steps (quadratic) land at round-off.
+    #[test]
+    fn table_guess_is_close() {
+        let mut worst: f64 = 0.0;
+        for damped in [true, false] {
+            let set = CurveSet::build(&CurveParams::default(), damped);
+            for c in [
+                &set.active_force_length,
+                &set.force_velocity,
+                &set.force_velocity_inverse,
+                &set.fiber_force_length,
+                &set.tendon_force_length,
+            ] {
+                for s in &c.sections {
+                    for i in 0..=4000 {
+                        let x = s.x[0] + (s.x[5] - s.x[0]) * i as f64 / 4000.0;
+                        let exact = s.bisect(x);
+                        worst = worst.max((s.guess_u(x).0 - exact).abs());
+                    }
+                }
+            }
+        }
+        assert!(worst < 1e-6, "worst guess error {worst:e}");
     }
 }

@@ -216,7 +216,8 @@ impl DynamicCase {
                 m.integrate_to(&mut state, t, self, tol)?;
             }
             let (lmt, vmt) = self.path(t);
-            let outputs = m.outputs(state.activation, state.fiber_length, lmt, vmt)?;
+            let [a, l] = state.at(t);
+            let outputs = m.outputs(a, l, lmt, vmt)?;
             out.push(Sample {
                 time: t,
                 excitation: self.excitation(t),

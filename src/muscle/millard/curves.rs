@@ -275,3 +275,21 @@ impl CurveSet {
         }
     }
 }
+
+impl CurveSet {
+    /// The finalised curves for these parameters and mode, built once per distinct
+    /// (parameters, mode) and shared: most muscles use OpenSim's default curves, so a model's
+    /// muscles share two or three sets, which keeps the evaluation tables in cache.
+    pub fn shared(params: &CurveParams, damped: bool) -> std::sync::Arc<CurveSet> {
+        use std::sync::{Arc, Mutex};
+        type Cache = Mutex<Vec<((CurveParams, bool), Arc<CurveSet>)>>;
+        static CACHE: Cache = Mutex::new(Vec::new());
+        let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, set)) = cache.iter().find(|(k, _)| k.0 == *params && k.1 == damped) {
+            return set.clone();
+        }
+        let set = Arc::new(CurveSet::build(params, damped));
+        cache.push(((*params, damped), set.clone()));
+        set
+    }
+}

@@ -66,6 +66,18 @@ impl Millard {
                 min: self.min_fiber_length_along_tendon,
             });
         }
+        if p.ignore_tendon_compliance {
+            // Nothing to solve: the fiber follows the path.
+            let o = self.outputs(activation, self.min_fiber_length, mtu_length, mtu_speed)?;
+            return Ok(Equilibrium {
+                status: EquilibriumStatus::Converged,
+                fiber_length: o.fiber_length,
+                fiber_velocity: o.fiber_velocity,
+                tendon_force: o.tendon_force,
+                iterations: 0,
+                error: 0.0,
+            });
+        }
         let static_solution = mtu_speed.abs() < f64::EPSILON;
         let (fiso, lopt, lts, vmax) = (
             p.max_isometric_force,
@@ -79,10 +91,29 @@ impl Millard {
         let c = &self.curves;
         let pen = &self.pennation;
 
-        let mut tl = lts * 1.01;
+        // OpenSim starts from a tendon stretched by 1%. We start where the tendon would carry
+        // the force the fiber develops with a slack-length tendon (the tendon curve inverted on
+        // its linear part, its toe taken as quadratic): usually a Newton step or two closer.
+        // Both converge to the same root within the same force tolerance.
+        let mut tl = {
+            let t = &p.curves.tendon_force_length;
+            let l_r = pen.fiber_length(mtu_length, lts).max(self.min_fiber_length);
+            let l_rn = l_r / lopt;
+            let f = (a * c.active_force_length.value(l_rn) + c.fiber_force_length.value(l_rn))
+                * pen.sin_cos(l_r).1;
+            let e_toe = (t.norm_force_at_toe_end - 1.0) / t.stiffness_at_one_norm_force
+                + t.strain_at_one_norm_force;
+            let strain = if f >= t.norm_force_at_toe_end {
+                e_toe + (f - t.norm_force_at_toe_end) / t.stiffness_at_one_norm_force
+            } else if f > 0.0 {
+                e_toe * (f / t.norm_force_at_toe_end).sqrt()
+            } else {
+                0.01
+            };
+            lts * (1.0 + strain)
+        };
         let mut lce = pen.fiber_length(mtu_length, tl).max(self.min_fiber_length);
-        let mut phi = pen.angle(lce);
-        let (mut sin_phi, mut cos_phi) = phi.sin_cos();
+        let (mut sin_phi, mut cos_phi) = pen.sin_cos(lce);
         let mut tl_n = tl / lts;
         let mut lce_n = lce / lopt;
         let mut dtl = 0.0;
@@ -102,9 +133,9 @@ impl Millard {
         let mut ferr = 10.0_f64;
         let mut fse = 0.0;
         while ferr.abs() > tol && iter < max_iter && min_ctr < 10 {
-            let (fal, dfal, _) = c.active_force_length.eval(lce_n);
-            let (fpe, dfpe, _) = c.fiber_force_length.eval(lce_n);
-            let (fse_now, dfse, _) = c.tendon_force_length.eval(tl_n);
+            let (fal, dfal) = c.active_force_length.value_slope(lce_n);
+            let (fpe, dfpe) = c.fiber_force_length.value_slope(lce_n);
+            let (fse_now, dfse) = c.tendon_force_length.value_slope(tl_n);
             fse = fse_now;
             let fv = if static_solution {
                 1.0
@@ -135,8 +166,7 @@ impl Millard {
                     min_ctr += 1;
                     lce = self.min_fiber_length;
                 }
-                phi = pen.angle(lce);
-                (sin_phi, cos_phi) = phi.sin_cos();
+                (sin_phi, cos_phi) = pen.sin_cos(lce);
                 tl = mtu_length - lce * cos_phi;
                 lce_n = lce / lopt;
                 tl_n = tl / lts;
@@ -166,7 +196,7 @@ impl Millard {
         }
         if iter < max_iter {
             let lce = self.min_fiber_length;
-            let cos_phi = pen.angle(lce).cos();
+            let cos_phi = pen.sin_cos(lce).1;
             let tl = mtu_length - lce * cos_phi;
             return Ok(Equilibrium {
                 status: EquilibriumStatus::AtMinimumLength,

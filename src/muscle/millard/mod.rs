@@ -8,6 +8,7 @@
 pub mod bezier;
 pub mod cases;
 pub mod curves;
+pub mod drive;
 pub mod equilibrium;
 pub mod integrate;
 pub mod params;
@@ -15,6 +16,6 @@ pub mod state;
 
 pub use curves::{CurveParams, CurveSet};
 pub use equilibrium::{Equilibrium, EquilibriumStatus};
-pub use integrate::{Drive, MuscleState, Stats, Tolerance, integrate_many};
+pub use integrate::{Drive, Method, MuscleState, Stats, Tolerance, integrate_many};
 pub use params::{Millard, MillardParams, Pennation};
 pub use state::MillardOutputs;

@@ -32,6 +32,10 @@ pub struct MillardParams {
     pub deactivation_time_constant: f64,
     #[serde(default = "default_min_act")]
     pub minimum_activation: f64,
+    /// OpenSim's `ignore_tendon_compliance`: a rigid tendon at its slack length; the fiber
+    /// length is then no state.
+    #[serde(default)]
+    pub ignore_tendon_compliance: bool,
     #[serde(default)]
     pub curves: CurveParams,
 }
@@ -72,6 +76,7 @@ impl MillardParams {
             activation_time_constant: default_tau_act(),
             deactivation_time_constant: default_tau_deact(),
             minimum_activation: default_min_act(),
+            ignore_tendon_compliance: false,
             curves: CurveParams::default(),
         }
     }
@@ -120,9 +125,10 @@ impl MillardParams {
         Ok(())
     }
 
-    /// Whether the damped model is used (fiber_damping >= 0.001).
+    /// Whether the singularity-free (damped) curve edits apply: fiber_damping >= 0.001, or a
+    /// rigid tendon (OpenSim edits the curves the same way then).
     pub fn damped(&self) -> bool {
-        self.fiber_damping >= MIN_NONZERO_DAMPING
+        self.fiber_damping >= MIN_NONZERO_DAMPING || self.ignore_tendon_compliance
     }
 }
 
@@ -166,6 +172,21 @@ impl Pennation {
         self.max_pennation
     }
 
+    /// (sin(phi), cos(phi)) without the trigonometry: sin(phi) = h / l.
+    #[inline]
+    pub fn sin_cos(&self, fiber_length: f64) -> (f64, f64) {
+        if self.optimal_pennation <= f64::EPSILON {
+            return (0.0, 1.0);
+        }
+        let s = if fiber_length > 0.0 {
+            self.height / fiber_length
+        } else {
+            self.max_sin
+        };
+        let s = if s < self.max_sin { s } else { self.max_sin };
+        (s, (1.0 - s * s).sqrt())
+    }
+
     /// Fiber length for a given MTU and tendon length: sqrt(h^2 + (lMT - lT)^2).
     pub fn fiber_length(&self, mtu_length: f64, tendon_length: f64) -> f64 {
         let along = mtu_length - tendon_length;
@@ -186,7 +207,8 @@ impl Pennation {
 #[derive(Debug, Clone)]
 pub struct Millard {
     pub params: MillardParams,
-    pub curves: CurveSet,
+    /// Shared between muscles with the same curve parameters and mode.
+    pub curves: std::sync::Arc<CurveSet>,
     pub pennation: Pennation,
     /// max(min active fiber length, pennation minimum) (m).
     pub min_fiber_length: f64,
@@ -202,7 +224,7 @@ impl Millard {
     pub fn new(params: MillardParams) -> Result<Millard, MuscleError> {
         params.validate()?;
         let damped = params.damped();
-        let curves = CurveSet::build(&params.curves, damped);
+        let curves = CurveSet::shared(&params.curves, damped);
         let pennation = Pennation::new(
             params.optimal_fiber_length,
             params.pennation_angle_at_optimal,
