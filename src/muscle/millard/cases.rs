@@ -100,20 +100,38 @@ impl Drive for DynamicCase {
 pub const DYNAMIC_COLUMNS: [&str; 15] = [
     "time",
     "excitation",
-    "activation",
-    "fiber_length",
-    "pennation_angle",
-    "tendon_length",
-    "tendon_force",
-    "fiber_velocity",
-    "normalized_fiber_velocity",
-    "active_fiber_force",
-    "passive_fiber_elastic_force",
-    "passive_fiber_damping_force",
-    "active_force_length_multiplier",
-    "force_velocity_multiplier",
+    STATIC_OUTPUTS[0],
+    STATIC_OUTPUTS[1],
+    STATIC_OUTPUTS[2],
+    STATIC_OUTPUTS[3],
+    STATIC_OUTPUTS[4],
+    STATIC_OUTPUTS[5],
+    STATIC_OUTPUTS[6],
+    STATIC_OUTPUTS[7],
+    STATIC_OUTPUTS[8],
+    STATIC_OUTPUTS[9],
+    STATIC_OUTPUTS[10],
+    STATIC_OUTPUTS[11],
     "fiber_length_along_tendon",
 ];
+
+/// The outputs in `STATIC_OUTPUTS` order.
+fn output_values(o: &MillardOutputs) -> [f64; 12] {
+    [
+        o.activation,
+        o.fiber_length,
+        o.pennation_angle,
+        o.tendon_length,
+        o.tendon_force,
+        o.fiber_velocity,
+        o.normalized_fiber_velocity,
+        o.active_fiber_force,
+        o.passive_fiber_elastic_force,
+        o.passive_fiber_damping_force,
+        o.active_force_length_multiplier,
+        o.force_velocity_multiplier,
+    ]
+}
 
 /// One output row of a dynamic simulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -126,26 +144,12 @@ pub struct Sample {
 impl Sample {
     fn fields(&self) -> Vec<String> {
         let o = &self.outputs;
-        [
-            self.time,
-            self.excitation,
-            o.activation,
-            o.fiber_length,
-            o.pennation_angle,
-            o.tendon_length,
-            o.tendon_force,
-            o.fiber_velocity,
-            o.normalized_fiber_velocity,
-            o.active_fiber_force,
-            o.passive_fiber_elastic_force,
-            o.passive_fiber_damping_force,
-            o.active_force_length_multiplier,
-            o.force_velocity_multiplier,
-            o.fiber_length_along_tendon,
-        ]
-        .iter()
-        .map(|&x| csv::num(x))
-        .collect()
+        std::iter::once(self.time)
+            .chain(std::iter::once(self.excitation))
+            .chain(output_values(o))
+            .chain(std::iter::once(o.fiber_length_along_tendon))
+            .map(csv::num)
+            .collect()
     }
 }
 
@@ -309,24 +313,7 @@ pub fn write_static(
         .collect();
     let rows = solved.iter().enumerate().map(|(r, (_, o))| {
         let mut row: Vec<String> = idx.iter().map(|&c| table.rows[r][c].clone()).collect();
-        row.extend(
-            [
-                o.activation,
-                o.fiber_length,
-                o.pennation_angle,
-                o.tendon_length,
-                o.tendon_force,
-                o.fiber_velocity,
-                o.normalized_fiber_velocity,
-                o.active_fiber_force,
-                o.passive_fiber_elastic_force,
-                o.passive_fiber_damping_force,
-                o.active_force_length_multiplier,
-                o.force_velocity_multiplier,
-            ]
-            .iter()
-            .map(|&x| csv::num(x)),
-        );
+        row.extend(output_values(o).map(csv::num));
         row
     });
     csv::write(path, &headers, rows, overwrite)

@@ -95,6 +95,13 @@ impl MuscleState {
         }
     }
 
+    fn store(&mut self, t: f64, y: [f64; 2], h: f64) {
+        self.time = t;
+        self.activation = y[0];
+        self.fiber_length = y[1];
+        self.step = h;
+    }
+
     /// (activation, fiber length) at `t`: the state itself at its own time, or, inside the last
     /// step (the default integrator steps past requested times), the method's continuous
     /// extension y(t0 + s h) = y0 + h (s(1-s)/(1-2d) k1 + s(s-2d)/(1-2d) k2) (Shampine &
@@ -189,6 +196,24 @@ impl Millard {
         let p = &self.params;
         p.optimal_fiber_length
             .min(p.tendon_slack_length * p.curves.tendon_force_length.strain_at_one_norm_force)
+    }
+
+    /// The step after a rejection, or an error once it falls below the minimum.
+    fn shrunk_step(
+        &self,
+        h_try: f64,
+        factor: f64,
+        tol: &Tolerance,
+        t: f64,
+    ) -> Result<f64, MuscleError> {
+        let h = h_try * factor.min(1.0);
+        if h < tol.min_step {
+            return Err(MuscleError::StepTooSmall {
+                muscle: self.params.name.clone(),
+                time: t,
+            });
+        }
+        Ok(h)
     }
 
     fn rhs(&self, t: f64, y: [f64; 2], drive: &impl Drive) -> Result<[f64; 2], MuscleError> {
@@ -326,19 +351,10 @@ impl Millard {
             } else {
                 stats.rejected += 1;
                 rejected_before = true;
-                h = h_try * factor.min(1.0);
-                if h < tol.min_step {
-                    return Err(MuscleError::StepTooSmall {
-                        muscle: self.params.name.clone(),
-                        time: t,
-                    });
-                }
+                h = self.shrunk_step(h_try, factor, tol, t)?;
             }
         }
-        state.time = t;
-        state.activation = y[0];
-        state.fiber_length = y[1];
-        state.step = h;
+        state.store(t, y, h);
         state.velocity_hint = hint;
         state.last = last_step;
         Ok(stats)
@@ -410,19 +426,10 @@ impl Millard {
                 }
             } else {
                 stats.rejected += 1;
-                h = h_try * factor.min(1.0);
-                if h < tol.min_step {
-                    return Err(MuscleError::StepTooSmall {
-                        muscle: self.params.name.clone(),
-                        time: t,
-                    });
-                }
+                h = self.shrunk_step(h_try, factor, tol, t)?;
             }
         }
-        state.time = t;
-        state.activation = y[0];
-        state.fiber_length = y[1];
-        state.step = h;
+        state.store(t, y, h);
         state.last = None;
         Ok(stats)
     }

@@ -247,6 +247,21 @@ impl Millard {
         }
     }
 
+    fn check_inputs(
+        &self,
+        a: f64,
+        l: f64,
+        mtu_length: f64,
+        mtu_speed: f64,
+    ) -> Result<(), MuscleError> {
+        self.check_finite([
+            ("activation", a),
+            ("fiber_length", l),
+            ("mtu_length", mtu_length),
+            ("mtu_speed", mtu_speed),
+        ])
+    }
+
     fn check_finite(&self, values: [(&'static str, f64); 4]) -> Result<(), MuscleError> {
         match values.iter().find(|(_, v)| !v.is_finite()) {
             Some(&(what, _)) => Err(MuscleError::NonFinite {
@@ -266,12 +281,7 @@ impl Millard {
         mtu_length: f64,
         mtu_speed: f64,
     ) -> Result<MillardOutputs, MuscleError> {
-        self.check_finite([
-            ("activation", activation),
-            ("fiber_length", fiber_length),
-            ("mtu_length", mtu_length),
-            ("mtu_speed", mtu_speed),
-        ])?;
+        self.check_inputs(activation, fiber_length, mtu_length, mtu_speed)?;
         let k = self.kinematics(activation, fiber_length, mtu_length, mtu_speed, None)?;
         let p = &self.params;
         let fiso = p.max_isometric_force;
@@ -332,12 +342,7 @@ impl Millard {
         hint: Option<f64>,
     ) -> Result<Linearised, MuscleError> {
         let (u, dudt, mtu_length, mtu_speed) = drive;
-        self.check_finite([
-            ("activation", a),
-            ("fiber_length", l),
-            ("mtu_length", mtu_length),
-            ("mtu_speed", mtu_speed),
-        ])?;
+        self.check_inputs(a, l, mtu_length, mtu_speed)?;
         let k = self.kinematics(a, l, mtu_length, mtu_speed, hint)?;
         let p = &self.params;
         let (lopt, lts, vmax, beta) = (
@@ -412,12 +417,7 @@ impl Millard {
         mtu_length: f64,
         mtu_speed: f64,
     ) -> Result<([f64; 2], f64), MuscleError> {
-        self.check_finite([
-            ("activation", a),
-            ("fiber_length", l),
-            ("mtu_length", mtu_length),
-            ("mtu_speed", mtu_speed),
-        ])?;
+        self.check_inputs(a, l, mtu_length, mtu_speed)?;
         let k = self.kinematics(a, l, mtu_length, mtu_speed, hint)?;
         let v_n = if k.clamped { 0.0 } else { k.v_n };
         let scale = self.params.max_contraction_velocity * self.params.optimal_fiber_length;
