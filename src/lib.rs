@@ -6,9 +6,11 @@
 //! third-party inputs.
 
 pub mod cli;
+pub mod emg;
 pub mod io;
 pub mod mjcf;
 pub mod models;
 pub mod muscle;
 pub mod provision;
+pub mod score;
 pub mod sim;
