@@ -4,6 +4,7 @@
 
 pub mod csv;
 pub mod hfd;
+pub mod schwartz2008;
 
 use std::path::{Path, PathBuf};
 
