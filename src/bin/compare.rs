@@ -1,14 +1,26 @@
-//! `compare`: the end-to-end benchmark (rigid against elastic tendon, scored against EMG).
+//! `compare`: the end-to-end benchmark (rigid against elastic tendon, scored against EMG), and
+//! `compare score` for scoring rollouts made elsewhere.
 
-use clap::Parser;
-use musclebench::cli;
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use musclebench::{cli, score};
 
 /// Run the benchmark: retarget the data set's motion onto the models, solve for muscle
 /// activations with the rigid (MuJoCo) and elastic (Millard 2012) tendon, score against EMG.
 #[derive(Parser)]
 #[command(name = "compare", version)]
 struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Args)]
+struct RunArgs {
     /// Data set: schwartz2008 (default), falisse2019, or a data set TOML.
     #[arg(long, default_value = "schwartz2008")]
     dataset: String,
@@ -29,7 +41,57 @@ struct Cli {
     threads: Option<usize>,
 }
 
+#[derive(Subcommand)]
+enum Command {
+    /// Score rollouts (CSV: bin, pct_gait, muscle activations, coordinates in degrees) against a
+    /// data set, with no simulation; writes results.json/.csv and table.md/.tex.
+    Score {
+        /// Human data set (schwartz2008).
+        #[arg(long, default_value = "schwartz2008")]
+        human: String,
+        /// Rollout files, one per model.
+        #[arg(long, required = true, num_args = 1..)]
+        model: Vec<PathBuf>,
+        /// Output folder (written as a whole; refused if it exists, unless --force).
+        #[arg(long)]
+        out: PathBuf,
+        /// Channel map TOML (default: the built-in map for MyoSuite names).
+        #[arg(long)]
+        map: Option<PathBuf>,
+        /// Replace an existing output folder.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
 fn main() -> ExitCode {
-    let _args = Cli::parse();
-    cli::run(|| cli::not_built("compare", 7))
+    let args = Cli::parse();
+    cli::run(|| run(args))
+}
+
+fn run(args: Cli) -> Result<()> {
+    match args.command {
+        None => {
+            let _ = args.run;
+            cli::not_built("compare", 7)
+        }
+        Some(Command::Score {
+            human,
+            model,
+            out,
+            map,
+            force,
+        }) => {
+            let (table, files) = score::score_files(&human, &model, map.as_deref(), &out, force)?;
+            print!("{}", score::render::markdown(&table));
+            for w in &table.warnings {
+                eprintln!("warning: {w}");
+            }
+            eprintln!("wrote:");
+            for f in files {
+                eprintln!("  {}", f.display());
+            }
+            Ok(())
+        }
+    }
 }

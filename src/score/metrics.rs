@@ -47,6 +47,16 @@ pub fn rmse(what: &str, human: &[f64], model: &[f64]) -> Result<f64, MetricError
 /// shown as "n/a").
 pub fn pearson(what: &str, human: &[f64], model: &[f64]) -> Result<Option<f64>, MetricError> {
     check(what, human, model)?;
+    // A constant series (to round-off) has no shape: r is undefined.
+    let flat = |v: &[f64]| {
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        hi - lo <= 1e-12 * hi.abs().max(lo.abs()).max(f64::MIN_POSITIVE)
+    };
+    if flat(human) || flat(model) {
+        return Ok(None);
+    }
     let n = human.len() as f64;
     let (mh, mm) = (human.iter().sum::<f64>() / n, model.iter().sum::<f64>() / n);
     let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
@@ -97,5 +107,17 @@ mod tests {
             pearson("soleus", &[1.0, f64::NAN], &[1.0, 2.0]),
             Err(MetricError::NonFinite { .. })
         ));
+    }
+}
+
+#[cfg(test)]
+mod flat_tests {
+    use super::*;
+
+    #[test]
+    fn a_constant_up_to_round_off_has_no_correlation() {
+        // 0.1 + 0.2 != 0.3 in binary; the series is still flat.
+        let flat = [0.3, 0.1 + 0.2, 0.3, 0.30000000000000004];
+        assert_eq!(pearson("t", &[1.0, 2.0, 3.0, 4.0], &flat).unwrap(), None);
     }
 }

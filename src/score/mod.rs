@@ -1,5 +1,62 @@
 //! The benchmark's verdict: agreement between human and model waveforms. Metrics follow
 //! Section V of the benchmark paper: RMSE (magnitude) and Pearson r (shape) per joint and
-//! muscle, on the waveforms pooled across all gait-cycle points of the matched speed bins.
+//! muscle, on the waveforms pooled across all gait-cycle points of the matched speed bins
+//! (`metrics`, `table`); channel maps (`map`), rollouts from files (`rollout`), and the
+//! tables and result files (`render`).
 
+pub mod map;
 pub mod metrics;
+pub mod render;
+pub mod rollout;
+pub mod table;
+
+use std::path::{Path, PathBuf};
+
+/// Errors of a scoring run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(
+        "unknown data set `{0}` (built in: schwartz2008; falisse2019 and data-set TOML files are not built yet, issue #5)"
+    )]
+    Dataset(String),
+    #[error(transparent)]
+    Schwartz(#[from] crate::io::schwartz2008::SchwartzError),
+    #[error(transparent)]
+    Map(#[from] map::MapError),
+    #[error(transparent)]
+    Io(#[from] crate::io::IoError),
+    #[error(transparent)]
+    Score(#[from] table::ScoreError),
+}
+
+/// Scores rollout files against a data set and writes the output folder; returns the table and
+/// the files written.
+pub fn score_files(
+    dataset: &str,
+    rollouts: &[PathBuf],
+    map_file: Option<&Path>,
+    out: &Path,
+    force: bool,
+) -> Result<(table::ScoreTable, Vec<PathBuf>), RunError> {
+    let human = match dataset {
+        "schwartz2008" => crate::io::schwartz2008::load()?,
+        other => return Err(RunError::Dataset(other.to_owned())),
+    };
+    let map = match map_file {
+        Some(p) => map::ChannelMap::read(p)?,
+        None => map::ChannelMap::builtin(),
+    };
+    let models = rollouts
+        .iter()
+        .map(|p| {
+            let label = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            rollout::read_csv(p, &label, &map)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let t = table::score(&human.bins, &models, &map)?;
+    let files = render::write_outputs(out, &t, force)?;
+    Ok((t, files))
+}

@@ -1,0 +1,232 @@
+//! The score table as the paper prints it (Markdown and LaTeX, best per row in bold), as a
+//! long CSV, and the output folder, written atomically.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::table::{Cell, Kind, Row, ScoreTable};
+use crate::io::{IoError, write_atomic};
+
+fn fmt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(
+        || "-".to_owned(),
+        |x| {
+            let s = format!("{x:.digits$}");
+            // No "-0.00": a value that rounds to zero prints unsigned.
+            if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
+                s[1..].to_owned()
+            } else {
+                s
+            }
+        },
+    )
+}
+
+/// Index of the best model per row: lowest RMSE, highest r (only with two or more models).
+fn best(cells: &[Cell]) -> (Option<usize>, Option<usize>) {
+    if cells.len() < 2 {
+        return (None, None);
+    }
+    let pick = |key: &dyn Fn(&Cell) -> Option<f64>, lower: bool| {
+        cells
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| key(c).map(|v| (i, v)))
+            .min_by(|a, b| {
+                if lower {
+                    a.1.total_cmp(&b.1)
+                } else {
+                    b.1.total_cmp(&a.1)
+                }
+            })
+            .map(|(i, _)| i)
+    };
+    (pick(&|c| c.rmse, true), pick(&|c| c.r, false))
+}
+
+struct Style {
+    sep: &'static str,
+    end: &'static str,
+    bold: fn(&str) -> String,
+}
+
+fn line(out: &mut String, label: &str, cells: &[Cell], digits: usize, st: &Style) {
+    let (br, bc) = best(cells);
+    let _ = write!(out, "{label}");
+    for (i, c) in cells.iter().enumerate() {
+        let (r, p) = (fmt(c.rmse, digits), fmt(c.r, 2));
+        let r = if br == Some(i) { (st.bold)(&r) } else { r };
+        let p = if bc == Some(i) { (st.bold)(&p) } else { p };
+        let _ = write!(out, "{}{r}{}{p}", st.sep, st.sep);
+    }
+    let _ = writeln!(out, "{}", st.end);
+}
+
+fn body(t: &ScoreTable, out: &mut String, st: &Style, section: &dyn Fn(&mut String, &str)) {
+    for (kind, title, digits, pooled) in [
+        (
+            Kind::Joint,
+            "Joint kinematics (RMSE in deg)",
+            2,
+            &t.pooled_joints,
+        ),
+        (Kind::Muscle, "Muscle activations", 3, &t.pooled_muscles),
+    ] {
+        section(out, title);
+        let rows: Vec<&Row> = t.rows.iter().filter(|r| r.kind == kind).collect();
+        for r in &rows {
+            line(out, &r.channel, &r.pooled, digits, st);
+        }
+        line(out, "Pooled", pooled, digits, st);
+    }
+}
+
+/// Markdown, one column pair per model.
+pub fn markdown(t: &ScoreTable) -> String {
+    let mut out = String::from("| |");
+    for m in &t.models {
+        let _ = write!(out, " {m} RMSE | {m} r |");
+    }
+    out.push_str("\n|---|");
+    out.push_str(&"---|---|".repeat(t.models.len()));
+    out.push('\n');
+    let st = Style {
+        sep: " | ",
+        end: " |",
+        bold: |s| format!("**{s}**"),
+    };
+    let n = t.models.len();
+    body(t, &mut out, &st, &|o: &mut String, title: &str| {
+        let _ = writeln!(o, "| *{title}* |{}", " | |".repeat(n));
+    });
+    // Rows start with "| ".
+    out.lines()
+        .map(|l| {
+            if l.starts_with('|') {
+                l.to_owned()
+            } else {
+                format!("| {l}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        + "\n"
+}
+
+/// LaTeX tabular in the paper's layout.
+pub fn latex(t: &ScoreTable) -> String {
+    let esc = |s: &str| {
+        s.replace('&', "\\&")
+            .replace('%', "\\%")
+            .replace('_', "\\_")
+    };
+    let mut out = format!(
+        "\\begin{{tabular}}{{l{}}}\n\\hline\n",
+        "cc".repeat(t.models.len())
+    );
+    for m in &t.models {
+        let _ = write!(out, " & \\multicolumn{{2}}{{c}}{{{}}}", esc(m));
+    }
+    out.push_str(" \\\\\n");
+    for _ in &t.models {
+        out.push_str(" & RMSE & $r$");
+    }
+    out.push_str(" \\\\\n\\hline\n");
+    let st = Style {
+        sep: " & ",
+        end: " \\\\",
+        bold: |s| format!("\\textbf{{{s}}}"),
+    };
+    let n = t.models.len();
+    let mut inner = String::new();
+    body(t, &mut inner, &st, &|o: &mut String, title: &str| {
+        let _ = writeln!(
+            o,
+            "\\multicolumn{{{}}}{{l}}{{\\textit{{{title}}}}} \\\\",
+            1 + 2 * n
+        );
+    });
+    for l in inner.lines() {
+        // Escape channel labels only (the first field).
+        match l.split_once(" & ") {
+            Some((label, rest)) if !l.starts_with('\\') => {
+                let _ = writeln!(out, "{} & {rest}", esc(label));
+            }
+            _ => {
+                let _ = writeln!(out, "{l}");
+            }
+        }
+    }
+    out.push_str("\\hline\n\\end{tabular}\n");
+    out
+}
+
+/// Long CSV: one line per channel, model and bin (or "pooled").
+pub fn csv(t: &ScoreTable) -> String {
+    let mut out = String::from("kind,channel,model,bin,rmse,r,n\n");
+    let kind = |k: Kind| if k == Kind::Joint { "joint" } else { "muscle" };
+    for row in &t.rows {
+        for (m, model) in t.models.iter().enumerate() {
+            let mut put = |bin: &str, c: &Cell| {
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{},{},{},{}",
+                    kind(row.kind),
+                    row.channel,
+                    model,
+                    bin,
+                    c.rmse.map_or(String::new(), |v| format!("{v:?}")),
+                    c.r.map_or(String::new(), |v| format!("{v:?}")),
+                    c.n
+                );
+            };
+            put("pooled", &row.pooled[m]);
+            for (b, bin) in t.bins.iter().enumerate() {
+                put(bin, &row.per_bin[b][m]);
+            }
+        }
+    }
+    out
+}
+
+/// Writes results.json, results.csv, table.md and table.tex into `dir` as one unit: everything
+/// goes to a temporary sibling folder that replaces `dir` only when complete. An existing
+/// `dir` is replaced only with `force`. Returns the files written.
+pub fn write_outputs(dir: &Path, t: &ScoreTable, force: bool) -> Result<Vec<PathBuf>, IoError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| IoError::Io { path, source }
+    };
+    if dir.exists() && !force {
+        return Err(IoError::Exists(dir.to_path_buf()));
+    }
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    let files = [
+        (
+            "results.json",
+            serde_json::to_string_pretty(t).expect("serialisable"),
+        ),
+        ("results.csv", csv(t)),
+        ("table.md", markdown(t)),
+        ("table.tex", latex(t)),
+    ];
+    let result = (|| {
+        for (f, text) in &files {
+            write_atomic(&tmp.join(f), text.as_bytes(), false)?;
+        }
+        if dir.exists() {
+            std::fs::remove_dir_all(dir).map_err(io(dir))?;
+        }
+        std::fs::rename(&tmp, dir).map_err(io(dir))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result.map(|()| files.iter().map(|(f, _)| dir.join(f)).collect())
+}

@@ -1,0 +1,169 @@
+//! The scoring stage on the real Schwartz 2008 data, with rollouts built in the test from that
+//! same data (exact copy, and a copy offset by known amounts), so every number has a closed form.
+
+use std::path::Path;
+use std::process::Command;
+
+use musclebench::io::schwartz2008;
+use musclebench::score::map::ChannelMap;
+
+/// Writes a synthetic rollout CSV: the human means (EMG normalised by each channel's peak over
+/// the bins, angles in degrees) plus `emg_offset` and `angle_offset_deg`.
+fn synthetic_rollout(path: &Path, emg_offset: f64, angle_offset_deg: f64) {
+    let data = schwartz2008::load().unwrap();
+    let map = ChannelMap::builtin();
+    let mut cols: Vec<(String, String, bool)> = Vec::new(); // (column, channel, is_angle)
+    for (ch, muscles) in &map.emg {
+        if data.bins[0].emg.contains_key(ch) {
+            cols.extend(muscles.iter().map(|m| (m.clone(), ch.clone(), false)));
+        }
+    }
+    for (ch, j) in &map.joints {
+        cols.push((j.coordinate.clone(), ch.clone(), true));
+    }
+    let peak = |ch: &str| {
+        data.bins
+            .iter()
+            .flat_map(|b| b.emg[ch].mean.iter().copied())
+            .fold(f64::MIN, f64::max)
+    };
+    let mut out = String::from("bin,pct_gait");
+    for (c, _, _) in &cols {
+        out.push(',');
+        out.push_str(c);
+    }
+    out.push('\n');
+    for b in &data.bins {
+        for k in 0..51 {
+            out.push_str(&format!("{},{}", b.name, 2 * k));
+            for (_, ch, angle) in &cols {
+                let v = if *angle {
+                    b.angles[ch].mean[k].to_degrees() + angle_offset_deg
+                } else {
+                    b.emg[ch].mean[k] / peak(ch) + emg_offset
+                };
+                out.push_str(&format!(",{v:?}"));
+            }
+            out.push('\n');
+        }
+    }
+    std::fs::write(path, out).unwrap();
+}
+
+#[test]
+fn copies_score_zero_and_offsets_score_their_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let (exact, shifted) = (
+        dir.path().join("synthetic_exact.csv"),
+        dir.path().join("synthetic_shifted.csv"),
+    );
+    synthetic_rollout(&exact, 0.0, 0.0);
+    synthetic_rollout(&shifted, 0.1, 5.0);
+    let out = dir.path().join("scores");
+    let (t, files) =
+        musclebench::score::score_files("schwartz2008", &[exact, shifted], None, &out, false)
+            .unwrap();
+    assert_eq!(t.models, ["synthetic_exact", "synthetic_shifted"]);
+    assert_eq!(files.len(), 4);
+    for row in &t.rows {
+        let (a, b) = (&row.pooled[0], &row.pooled[1]);
+        if a.n == 0 {
+            // Channels the data set lacks (e.g. gluteus maximus) stay empty, as "-".
+            assert!(a.rmse.is_none() && b.rmse.is_none(), "{}", row.channel);
+            continue;
+        }
+        assert_eq!(a.n, 5 * 51, "{}", row.channel);
+        assert!(a.rmse.unwrap() < 1e-9, "{}: {:?}", row.channel, a.rmse);
+        assert!((a.r.unwrap() - 1.0).abs() < 1e-12);
+        // A constant offset: RMSE is the offset (deg for joints), r stays 1.
+        let want = if row.kind == musclebench::score::table::Kind::Joint {
+            5.0
+        } else {
+            0.1
+        };
+        assert!(
+            (b.rmse.unwrap() - want).abs() < 1e-9,
+            "{}: {:?}",
+            row.channel,
+            b.rmse
+        );
+        assert!((b.r.unwrap() - 1.0).abs() < 1e-12);
+    }
+    assert!((t.pooled_muscles[1].rmse.unwrap() - 0.1).abs() < 1e-9);
+    assert!((t.pooled_joints[1].rmse.unwrap() - 5.0).abs() < 1e-9);
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        md.contains("**0.000**") && md.contains("| Gluteus Maximus | - | - | - | - |"),
+        "{md}"
+    );
+    let tex = std::fs::read_to_string(out.join("table.tex")).unwrap();
+    assert!(tex.contains("\\textbf{0.000}") && tex.contains("\\begin{tabular}"));
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(csv.starts_with("kind,channel,model,bin,rmse,r,n\n"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(json["bins"].as_array().unwrap().len(), 5);
+}
+
+fn compare(args: &[&str]) -> (Option<i32>, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_compare"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn compare_score_cli_writes_once_and_reports_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let exact = dir.path().join("synthetic_exact.csv");
+    synthetic_rollout(&exact, 0.0, 0.0);
+    let out = dir.path().join("out");
+    let (e, o) = (exact.to_str().unwrap(), out.to_str().unwrap());
+    let (code, stdout, stderr) = compare(&["score", "--model", e, "--out", o]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stdout.contains("synthetic_exact RMSE") && stderr.contains("table.md"),
+        "{stdout}{stderr}"
+    );
+    // Never overwritten without --force.
+    let (code, _, stderr) = compare(&["score", "--model", e, "--out", o]);
+    assert_eq!(code, Some(1));
+    assert!(stderr.contains("already exists"), "{stderr}");
+    assert_eq!(
+        compare(&["score", "--model", e, "--out", o, "--force"]).0,
+        Some(0)
+    );
+
+    let bad = dir.path().join("synthetic_nan.csv");
+    std::fs::write(&bad, "bin,pct_gait,tibant_r\nFree,0,0.1\nFree,100,NaN\n").unwrap();
+    let fresh = dir.path().join("fresh");
+    let (code, _, stderr) = compare(&[
+        "score",
+        "--model",
+        bad.to_str().unwrap(),
+        "--out",
+        fresh.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(1));
+    assert!(
+        stderr.contains("synthetic_nan.csv:3") && stderr.contains("tibant_r"),
+        "{stderr}"
+    );
+    assert!(!fresh.exists(), "no partial output");
+    let (code, _, stderr) = compare(&[
+        "score",
+        "--human",
+        "nope",
+        "--model",
+        e,
+        "--out",
+        fresh.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(1));
+    assert!(stderr.contains("unknown data set `nope`"), "{stderr}");
+}
