@@ -11,7 +11,7 @@ use musclebench::score::map::ChannelMap;
 /// the bins, angles in degrees) plus `emg_offset` and `angle_offset_deg`.
 fn synthetic_rollout(path: &Path, emg_offset: f64, angle_offset_deg: f64) {
     let data = schwartz2008::load().unwrap();
-    let map = ChannelMap::builtin();
+    let map = ChannelMap::builtin_for("schwartz2008").unwrap();
     let mut cols: Vec<(String, String, bool)> = Vec::new(); // (column, channel, is_angle)
     for (ch, muscles) in &map.emg {
         if data.bins[0].emg.contains_key(ch) {
@@ -166,4 +166,63 @@ fn compare_score_cli_writes_once_and_reports_bad_input() {
     ]);
     assert_eq!(code, Some(1));
     assert!(stderr.contains("unknown data set `nope`"), "{stderr}");
+}
+
+#[test]
+fn falisse2019_reads_its_trials_and_scores_a_copy_of_itself() {
+    use musclebench::io::falisse2019;
+    let f = falisse2019::read(&falisse2019::default_path()).unwrap();
+    assert_eq!(f.bin.emg.len(), 14);
+    assert_eq!(f.bin.angles.len(), 3);
+    // As the data's README says: tibialis anterior recorded in 6 of 11 trials, soleus in all.
+    assert_eq!(f.trials_per_channel["Tibialis-anterior"], 6);
+    assert_eq!(f.trials_per_channel["Soleus"], 11);
+    let knee = &f.bin.angles["knee_angle"];
+    assert_eq!((knee.pct_gait.len(), knee.pct_gait[99]), (100, 99.0));
+    // Knee negative in flexion, peaking in swing at 50-75 degrees.
+    let min = knee
+        .mean
+        .iter()
+        .cloned()
+        .fold(f64::MAX, f64::min)
+        .to_degrees();
+    assert!((-75.0..-50.0).contains(&min), "{min}");
+
+    // A rollout that is the data itself (knee sign turned to the model's convention) scores 0.
+    let map = ChannelMap::builtin_for("falisse2019").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synthetic_falisse_copy.csv");
+    let mut out = String::from("bin,pct_gait,hip_flexion_r,knee_angle_r,ankle_angle_r,soleus_r\n");
+    let peak = f.bin.emg["Soleus"]
+        .mean
+        .iter()
+        .cloned()
+        .fold(f64::MIN, f64::max);
+    for k in 0..=100 {
+        let i = k.min(99);
+        let a = &f.bin.angles;
+        out.push_str(&format!(
+            "Natural,{k},{:?},{:?},{:?},{:?}\n",
+            a["hip_flexion"].mean[i].to_degrees(),
+            -a["knee_angle"].mean[i].to_degrees(),
+            a["ankle_angle"].mean[i].to_degrees(),
+            f.bin.emg["Soleus"].mean[i] / peak
+        ));
+    }
+    std::fs::write(&path, out).unwrap();
+    let r = musclebench::score::rollout::read_csv(&path, "copy", &map).unwrap();
+    let t = musclebench::score::table::score(std::slice::from_ref(&f.bin), &[r], &map).unwrap();
+    let row = |ch: &str| t.rows.iter().find(|r| r.channel == ch).unwrap().pooled[0];
+    for ch in ["hip_flexion", "knee_angle", "ankle_angle", "Soleus"] {
+        assert!(
+            row(ch).rmse.unwrap() < 1e-9 && (row(ch).r.unwrap() - 1.0).abs() < 1e-12,
+            "{ch}: {:?}",
+            row(ch)
+        );
+    }
+    assert!(
+        row("Tibialis-anterior").rmse.is_none(),
+        "the copy has no tibant_r column"
+    );
+    assert!(t.warnings.iter().any(|w| w.contains("tibant_r")));
 }

@@ -3,6 +3,8 @@
 //! asked to.
 
 pub mod csv;
+pub mod falisse2019;
+pub mod gaitdata;
 pub mod hfd;
 pub mod schwartz2008;
 

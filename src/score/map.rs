@@ -1,6 +1,6 @@
 //! Which model outputs stand for which data channels: a TOML map (`[emg]` channel -> muscles,
-//! averaged; `[joints]` channel -> coordinate and sign). The built-in map covers MyoSuite names
-//! and the channels of the built-in data sets.
+//! averaged; `[joints]` channel -> coordinate and sign). The built-in map has one such section
+//! per built-in data set, for MyoSuite names.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -36,9 +36,11 @@ pub struct MapError {
 }
 
 impl ChannelMap {
-    /// The built-in map (`src/score/default_map.toml`).
-    pub fn builtin() -> ChannelMap {
-        toml::from_str(include_str!("default_map.toml")).expect("the built-in map parses")
+    /// The built-in map for a built-in data set (`src/score/default_map.toml`).
+    pub fn builtin_for(dataset: &str) -> Option<ChannelMap> {
+        let all: BTreeMap<String, ChannelMap> =
+            toml::from_str(include_str!("default_map.toml")).expect("the built-in map parses");
+        all.get(dataset).cloned()
     }
 
     /// Reads a map file.

@@ -38,13 +38,16 @@ pub fn score_files(
     out: &Path,
     force: bool,
 ) -> Result<(table::ScoreTable, Vec<PathBuf>), RunError> {
-    let human = match dataset {
-        "schwartz2008" => crate::io::schwartz2008::load()?,
+    let human: Vec<crate::io::gaitdata::SpeedBin> = match dataset {
+        "schwartz2008" => crate::io::schwartz2008::load()?.bins,
+        "falisse2019" => {
+            vec![crate::io::falisse2019::read(&crate::io::falisse2019::default_path())?.bin]
+        }
         other => return Err(RunError::Dataset(other.to_owned())),
     };
     let map = match map_file {
         Some(p) => map::ChannelMap::read(p)?,
-        None => map::ChannelMap::builtin(),
+        None => map::ChannelMap::builtin_for(dataset).expect("a built-in data set has a map"),
     };
     let models = rollouts
         .iter()
@@ -56,7 +59,7 @@ pub fn score_files(
             rollout::read_csv(p, &label, &map)
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let t = table::score(&human.bins, &models, &map)?;
+    let t = table::score(&human, &models, &map)?;
     let files = render::write_outputs(out, &t, force)?;
     Ok((t, files))
 }
