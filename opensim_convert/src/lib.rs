@@ -4,7 +4,9 @@
 
 pub mod osim;
 pub mod storage;
+pub mod trc;
 pub mod xml;
 
 pub use osim::{OsimError, OsimMuscle, read_muscles};
 pub use storage::{Storage, StorageError};
+pub use trc::{Trc, TrcError};

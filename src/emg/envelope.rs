@@ -1,7 +1,8 @@
 //! Raw EMG to a linear envelope, the field's standard chain (e.g. SENIAM; Winter, Biomechanics
 //! and Motor Control of Human Movement): remove the DC offset, zero-phase Butterworth band-pass
 //! (default 20-450 Hz, the upper edge capped below Nyquist), full-wave rectification, zero-phase
-//! low-pass (default 6 Hz). Then normalisation per channel.
+//! low-pass (default 6 Hz). Then normalisation per channel, and an optional electromechanical
+//! delay shift.
 
 use super::filter::{FilterError, Sos};
 
@@ -88,6 +89,16 @@ pub fn normalise(channel: &str, env: &mut [f64], peak: f64) -> Result<(), Envelo
     Ok(())
 }
 
+/// Shifts an envelope later by an electromechanical delay (s), so EMG lines up with the force it
+/// precedes; the first value fills the start. A delay of 0 returns the envelope unchanged.
+pub fn delay(env: &[f64], fs: f64, seconds: f64) -> Vec<f64> {
+    let d = (seconds * fs).round().max(0.0) as usize;
+    let first = env.first().copied().unwrap_or(0.0);
+    (0..env.len())
+        .map(|i| if i < d { first } else { env[i - d] })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -117,6 +128,14 @@ mod tests {
                 env[i]
             );
         }
+    }
+
+    #[test]
+    fn delay_shifts_by_whole_samples() {
+        let e = [1.0, 2.0, 3.0, 4.0, 5.0];
+        // 20 ms at 100 Hz is 2 samples.
+        assert_eq!(delay(&e, 100.0, 0.02), vec![1.0, 1.0, 1.0, 2.0, 3.0]);
+        assert_eq!(delay(&e, 100.0, 0.0), e.to_vec());
     }
 
     #[test]
