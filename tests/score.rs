@@ -64,7 +64,26 @@ fn copies_score_zero_and_offsets_score_their_offset() {
         musclebench::score::score_files("schwartz2008", &[exact, shifted], None, &out, false)
             .unwrap();
     assert_eq!(t.models, ["synthetic_exact", "synthetic_shifted"]);
-    assert_eq!(files.len(), 4);
+    assert_eq!(files.len(), 7);
+    // The figures are well-formed XML with one line per speed bin in every panel, and the
+    // report embeds them.
+    for fig in ["kinematics.svg", "activations.svg"] {
+        let text = std::fs::read_to_string(out.join(fig)).unwrap();
+        let root = opensim_convert::xml::parse(&text, &out.join(fig)).unwrap();
+        assert_eq!(root.name, "svg");
+        let panels = root
+            .children
+            .iter()
+            .filter(|c| c.attr("class") == Some("panel"))
+            .count();
+        let lines = text.matches("<polyline").count();
+        assert!(
+            panels > 0 && lines == panels * 5,
+            "{fig}: {panels} panels, {lines} lines"
+        );
+    }
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.matches("<svg").count() == 2);
     for row in &t.rows {
         let (a, b) = (&row.pooled[0], &row.pooled[1]);
         if a.n == 0 {

@@ -2,8 +2,9 @@
 //! Section V of the benchmark paper: RMSE (magnitude) and Pearson r (shape) per joint and
 //! muscle, on the waveforms pooled across all gait-cycle points of the matched speed bins
 //! (`metrics`, `table`); channel maps (`map`), rollouts from files (`rollout`), and the
-//! tables and result files (`render`).
+//! tables, result files (`render`), figures and the HTML report (`figures`).
 
+pub mod figures;
 pub mod map;
 pub mod metrics;
 pub mod render;
@@ -60,6 +61,14 @@ pub fn score_files(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let t = table::score(&human, &models, &map)?;
-    let files = render::write_outputs(out, &t, force)?;
+    let kin = figures::svg(&human, &models, &map, table::Kind::Joint);
+    let act = figures::svg(&human, &models, &map, table::Kind::Muscle);
+    let html = figures::report_html(&t, &render::markdown(&t), &kin, &act);
+    let extra = vec![
+        ("kinematics.svg", kin),
+        ("activations.svg", act),
+        ("report.html", html),
+    ];
+    let files = render::write_outputs(out, &t, extra, force)?;
     Ok((t, files))
 }

@@ -189,10 +189,15 @@ pub fn csv(t: &ScoreTable) -> String {
     out
 }
 
-/// Writes results.json, results.csv, table.md and table.tex into `dir` as one unit: everything
-/// goes to a temporary sibling folder that replaces `dir` only when complete. An existing
-/// `dir` is replaced only with `force`. Returns the files written.
-pub fn write_outputs(dir: &Path, t: &ScoreTable, force: bool) -> Result<Vec<PathBuf>, IoError> {
+/// Writes results.json, results.csv, table.md, table.tex and the `extra` files into `dir` as one
+/// unit: everything goes to a temporary sibling folder that replaces `dir` only when complete.
+/// An existing `dir` is replaced only with `force`. Returns the files written.
+pub fn write_outputs(
+    dir: &Path,
+    t: &ScoreTable,
+    extra: Vec<(&'static str, String)>,
+    force: bool,
+) -> Result<Vec<PathBuf>, IoError> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| IoError::Io { path, source }
@@ -207,7 +212,7 @@ pub fn write_outputs(dir: &Path, t: &ScoreTable, force: bool) -> Result<Vec<Path
     let tmp = dir.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-    let files = [
+    let mut files = vec![
         (
             "results.json",
             serde_json::to_string_pretty(t).expect("serialisable"),
@@ -216,6 +221,7 @@ pub fn write_outputs(dir: &Path, t: &ScoreTable, force: bool) -> Result<Vec<Path
         ("table.md", markdown(t)),
         ("table.tex", latex(t)),
     ];
+    files.extend(extra);
     let result = (|| {
         for (f, text) in &files {
             write_atomic(&tmp.join(f), text.as_bytes(), false)?;
