@@ -13,6 +13,9 @@ const PANEL_W: f64 = 170.0;
 const PANEL_H: f64 = 110.0;
 const MARGIN: f64 = 36.0;
 
+/// One speed bin's line in a panel: the bin index and its (percent of cycle, value) points.
+type BinLine = (usize, Vec<(f64, f64)>);
+
 /// Bin colour from dark to light blue.
 fn colour(i: usize, n: usize) -> String {
     let t = if n > 1 {
@@ -60,7 +63,7 @@ pub fn svg(human: &[SpeedBin], rollouts: &[Rollout], map: &ChannelMap, kind: Kin
     );
     for (c, (channel, members)) in channels.iter().enumerate() {
         // Every row's series for this channel, to share one y range per column.
-        let mut series: Vec<Vec<(usize, Vec<(f64, f64)>)>> = vec![Vec::new(); rows];
+        let mut series: Vec<Vec<BinLine>> = vec![Vec::new(); rows];
         for (b, bin) in human.iter().enumerate() {
             let band = if kind == Kind::Joint {
                 bin.angles.get(channel)
