@@ -262,6 +262,33 @@ fn download_into(pinned: &Pinned, dest: &Path, pip: &Pip) -> Result<PathBuf, Pro
     Ok(file)
 }
 
+/// Copies one archive member to `tmp/rel`.
+fn write_member(tmp: &Path, rel: &Path, member: &mut impl Read) -> Result<(), ProvisionError> {
+    let out_path = tmp.join(rel);
+    if let Some(parent) = out_path.parent() {
+        fs::create_dir_all(parent).map_err(io_err(parent))?;
+    }
+    let mut out = fs::File::create(&out_path).map_err(io_err(&out_path))?;
+    io::copy(member, &mut out).map_err(io_err(&out_path))?;
+    Ok(())
+}
+
+/// Moves a completely unpacked `tmp` to `dest` (or accepts a `dest` that a concurrent build
+/// completed first).
+fn commit_unpacked(tmp: &Path, dest: &Path) -> Result<(), ProvisionError> {
+    if let Some(parent) = dest.parent() {
+        fs::create_dir_all(parent).map_err(io_err(parent))?;
+    }
+    match fs::rename(tmp, dest) {
+        Ok(()) => Ok(()),
+        Err(_) if dest.is_dir() => Ok(()),
+        Err(e) => Err(ProvisionError::Io {
+            path: dest.to_path_buf(),
+            source: e,
+        }),
+    }
+}
+
 /// Unpacks the members of `archive` that `select` maps to a relative output path into `dest`,
 /// unless `dest` already exists. `dest` appears only once it is complete.
 pub fn unpack_zip(
@@ -290,12 +317,7 @@ pub fn unpack_zip(
                 continue;
             }
             let Some(rel) = select(&name) else { continue };
-            let out_path = tmp.join(rel);
-            if let Some(parent) = out_path.parent() {
-                fs::create_dir_all(parent).map_err(io_err(parent))?;
-            }
-            let mut out = fs::File::create(&out_path).map_err(io_err(&out_path))?;
-            io::copy(&mut entry, &mut out).map_err(io_err(&out_path))?;
+            write_member(&tmp, &rel, &mut entry)?;
             count += 1;
         }
         if count == 0 {
@@ -303,18 +325,7 @@ pub fn unpack_zip(
                 "none of the expected members is in the archive".to_string()
             ));
         }
-        if let Some(parent) = dest.parent() {
-            fs::create_dir_all(parent).map_err(io_err(parent))?;
-        }
-        match fs::rename(&tmp, dest) {
-            Ok(()) => Ok(()),
-            // Another build unpacked the same archive first: theirs is complete too.
-            Err(_) if dest.is_dir() => Ok(()),
-            Err(e) => Err(ProvisionError::Io {
-                path: dest.to_path_buf(),
-                source: e,
-            }),
-        }
+        commit_unpacked(&tmp, dest)
     })();
     let _ = fs::remove_dir_all(&tmp);
     result
@@ -354,12 +365,7 @@ pub fn unpack_tar_gz(
                 continue;
             }
             let Some(rel) = select(&name) else { continue };
-            let out_path = tmp.join(rel);
-            if let Some(parent) = out_path.parent() {
-                fs::create_dir_all(parent).map_err(io_err(parent))?;
-            }
-            let mut out = fs::File::create(&out_path).map_err(io_err(&out_path))?;
-            io::copy(&mut entry, &mut out).map_err(io_err(&out_path))?;
+            write_member(&tmp, &rel, &mut entry)?;
             count += 1;
         }
         if count == 0 {
@@ -367,17 +373,7 @@ pub fn unpack_tar_gz(
                 "none of the expected members is in the archive".to_string()
             ));
         }
-        if let Some(parent) = dest.parent() {
-            fs::create_dir_all(parent).map_err(io_err(parent))?;
-        }
-        match fs::rename(&tmp, dest) {
-            Ok(()) => Ok(()),
-            Err(_) if dest.is_dir() => Ok(()),
-            Err(e) => Err(ProvisionError::Io {
-                path: dest.to_path_buf(),
-                source: e,
-            }),
-        }
+        commit_unpacked(&tmp, dest)
     })();
     let _ = fs::remove_dir_all(&tmp);
     result
