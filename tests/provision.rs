@@ -158,3 +158,15 @@ fn pinned_files_match_their_checksums_in_the_cache() {
         );
     }
 }
+
+#[test]
+fn unpack_rejects_a_non_tar_gz() {
+    let dir = tempfile::tempdir().unwrap();
+    let fake = dir.path().join("not-an-sdist.tar.gz");
+    std::fs::write(&fake, b"plain text").unwrap();
+    let err = provision::unpack_tar_gz(&fake, &provision::under("x"), &dir.path().join("out"))
+        .unwrap_err();
+    assert!(matches!(err, ProvisionError::Archive { .. }), "{err}");
+    assert!(err.to_string().contains("not-an-sdist.tar.gz"), "{err}");
+    assert!(!dir.path().join("out").exists());
+}
