@@ -232,6 +232,8 @@ pub struct CurveSet {
     pub force_velocity_inverse: Curve,
     pub fiber_force_length: Curve,
     pub tendon_force_length: Curve,
+    /// The tendon curve with x and y swapped: normalised tendon length for a normalised force.
+    pub tendon_force_length_inverse: Curve,
     /// x0 of the active force-length curve (normalised).
     pub min_norm_active_fiber_length: f64,
 }
@@ -271,6 +273,7 @@ impl CurveSet {
             force_velocity_inverse: force_velocity_inverse(&fv_inv),
             fiber_force_length: fiber_force_length(&params.fiber_force_length),
             tendon_force_length: tendon_force_length(&params.tendon_force_length),
+            tendon_force_length_inverse: tendon_force_length(&params.tendon_force_length).swapped(),
             min_norm_active_fiber_length: fal.min_norm_active_fiber_length,
         }
     }

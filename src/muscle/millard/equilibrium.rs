@@ -92,25 +92,19 @@ impl Millard {
         let pen = &self.pennation;
 
         // OpenSim starts from a tendon stretched by 1%. We start where the tendon would carry
-        // the force the fiber develops with a slack-length tendon (the tendon curve inverted on
-        // its linear part, its toe taken as quadratic): usually a Newton step or two closer.
-        // Both converge to the same root within the same force tolerance.
+        // the force the fiber develops with a slack-length tendon (the tendon curve inverted):
+        // usually a Newton step closer. Both converge to the same root within the same force
+        // tolerance.
         let mut tl = {
-            let t = &p.curves.tendon_force_length;
             let l_r = pen.fiber_length(mtu_length, lts).max(self.min_fiber_length);
             let l_rn = l_r / lopt;
             let f = (a * c.active_force_length.value(l_rn) + c.fiber_force_length.value(l_rn))
                 * pen.sin_cos(l_r).1;
-            let e_toe = (t.norm_force_at_toe_end - 1.0) / t.stiffness_at_one_norm_force
-                + t.strain_at_one_norm_force;
-            let strain = if f >= t.norm_force_at_toe_end {
-                e_toe + (f - t.norm_force_at_toe_end) / t.stiffness_at_one_norm_force
-            } else if f > 0.0 {
-                e_toe * (f / t.norm_force_at_toe_end).sqrt()
+            if f > 0.0 {
+                lts * c.tendon_force_length_inverse.value(f)
             } else {
-                0.01
-            };
-            lts * (1.0 + strain)
+                lts * 1.01
+            }
         };
         let mut lce = pen.fiber_length(mtu_length, tl).max(self.min_fiber_length);
         let (mut sin_phi, mut cos_phi) = pen.sin_cos(lce);
