@@ -61,7 +61,7 @@ fn copies_score_zero_and_offsets_score_their_offset() {
     synthetic_rollout(&shifted, 0.1, 5.0);
     let out = dir.path().join("scores");
     let (t, files) =
-        musclebench::score::score_files("schwartz2008", &[exact, shifted], None, &out, false)
+        musclebench::score::score_files("schwartz2008", &[exact, shifted], None, None, &out, false)
             .unwrap();
     assert_eq!(t.models, ["synthetic_exact", "synthetic_shifted"]);
     assert_eq!(files.len(), 7);

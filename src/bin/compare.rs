@@ -43,8 +43,9 @@ struct RunArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Score rollouts (CSV: bin, pct_gait, muscle activations, coordinates in degrees) against a
-    /// data set, with no simulation; writes results.json/.csv and table.md/.tex.
+    /// Score rollouts against a data set, with no simulation: CSV (bin, pct_gait, muscle
+    /// activations, coordinates in degrees), or OpenSim/SCONE .mot/.sto time series cut into
+    /// cycles at heel strikes from --grf. Writes results, tables, figures and report.html.
     Score {
         /// Human data set (schwartz2008).
         #[arg(long, default_value = "schwartz2008")]
@@ -58,6 +59,15 @@ enum Command {
         /// Channel map TOML (default: the built-in map for MyoSuite names).
         #[arg(long)]
         map: Option<PathBuf>,
+        /// For .mot/.sto rollouts: Storage file with the scored side's vertical GRF.
+        #[arg(long)]
+        grf: Option<PathBuf>,
+        /// Column of --grf holding the vertical force.
+        #[arg(long, default_value = "ground_force_vy")]
+        grf_column: String,
+        /// For .mot/.sto rollouts: the speed bin the recording belongs to.
+        #[arg(long, default_value = "Free")]
+        bin: String,
         /// Replace an existing output folder.
         #[arg(long)]
         force: bool,
@@ -80,9 +90,18 @@ fn run(args: Cli) -> Result<()> {
             model,
             out,
             map,
+            grf,
+            grf_column,
+            bin,
             force,
         }) => {
-            let (table, files) = score::score_files(&human, &model, map.as_deref(), &out, force)?;
+            let series = grf.map(|grf| score::SeriesOptions {
+                grf,
+                grf_column,
+                bin,
+            });
+            let (table, files) =
+                score::score_files(&human, &model, map.as_deref(), series.as_ref(), &out, force)?;
             print!("{}", score::render::markdown(&table));
             for w in &table.warnings {
                 eprintln!("warning: {w}");

@@ -127,10 +127,19 @@ pub fn svg(human: &[SpeedBin], rollouts: &[Rollout], map: &ChannelMap, kind: Kin
                 MARGIN + c as f64 * (PANEL_W + MARGIN),
                 MARGIN + r as f64 * (PANEL_H + MARGIN),
             );
+            // Column titles on the human row; model rows are labelled by model, shortened so
+            // neighbouring panels' labels do not overlap.
+            let short = |x: &str| {
+                if x.chars().count() > 26 {
+                    format!("{}…", x.chars().take(25).collect::<String>())
+                } else {
+                    x.to_owned()
+                }
+            };
             let title = if r == 0 {
-                format!("{} (human)", esc(channel))
+                format!("{} (human)", esc(&short(channel)))
             } else {
-                format!("{} ({})", esc(channel), esc(&rollouts[r - 1].label))
+                esc(&short(&rollouts[r - 1].label))
             };
             let _ = writeln!(
                 out,

@@ -28,14 +28,31 @@ pub enum RunError {
     Io(#[from] crate::io::IoError),
     #[error(transparent)]
     Score(#[from] table::ScoreError),
+    #[error(transparent)]
+    Series(#[from] rollout::SeriesError),
+    #[error("{path}: no column `{column}`")]
+    Column { path: String, column: String },
+    #[error("{0}: a time-series rollout needs --grf (heel strikes cut it into cycles) and --bin")]
+    NeedsCycles(String),
+}
+
+/// How to cut time-series rollouts (`.mot`, `.sto`) into gait cycles.
+#[derive(Debug, Clone)]
+pub struct SeriesOptions {
+    /// A Storage file with the vertical GRF of the scored side.
+    pub grf: PathBuf,
+    pub grf_column: String,
+    /// The speed bin the recording belongs to.
+    pub bin: String,
 }
 
 /// Scores rollout files against a data set and writes the output folder; returns the table and
-/// the files written.
+/// the files written. CSV rollouts carry their bins; `.mot`/`.sto` ones need `series`.
 pub fn score_files(
     dataset: &str,
     rollouts: &[PathBuf],
     map_file: Option<&Path>,
+    series: Option<&SeriesOptions>,
     out: &Path,
     force: bool,
 ) -> Result<(table::ScoreTable, Vec<PathBuf>), RunError> {
@@ -50,16 +67,32 @@ pub fn score_files(
         Some(p) => map::ChannelMap::read(p)?,
         None => map::ChannelMap::builtin_for(dataset).expect("a built-in data set has a map"),
     };
-    let models = rollouts
-        .iter()
-        .map(|p| {
-            let label = p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            rollout::read_csv(p, &label, &map)
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let strikes = match series {
+        Some(o) => {
+            let g = opensim_convert::Storage::read(&o.grf).map_err(rollout::SeriesError::from)?;
+            let col = g.column(&o.grf_column).ok_or_else(|| RunError::Column {
+                path: o.grf.display().to_string(),
+                column: o.grf_column.clone(),
+            })?;
+            let what = format!("{} column {}", o.grf.display(), o.grf_column);
+            crate::emg::gait::heel_strikes(&what, &g.time, col, &Default::default())
+                .map_err(rollout::SeriesError::from)?
+        }
+        None => Vec::new(),
+    };
+    let mut models = Vec::new();
+    for p in rollouts {
+        let label = p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let is_series = p.extension().is_some_and(|e| e == "mot" || e == "sto");
+        models.push(match (is_series, series) {
+            (false, _) => rollout::read_csv(p, &label, &map)?,
+            (true, Some(o)) => rollout::read_storage(p, &label, &map, &o.bin, &strikes)?,
+            (true, None) => return Err(RunError::NeedsCycles(p.display().to_string())),
+        });
+    }
     let t = table::score(&human, &models, &map)?;
     let kin = figures::svg(&human, &models, &map, table::Kind::Joint);
     let act = figures::svg(&human, &models, &map, table::Kind::Muscle);

@@ -45,3 +45,95 @@ pub fn read_csv(path: &Path, label: &str, map: &ChannelMap) -> Result<Rollout, I
         bins,
     })
 }
+
+/// Errors reading a time-series rollout.
+#[derive(Debug, thiserror::Error)]
+pub enum SeriesError {
+    #[error(transparent)]
+    Storage(#[from] opensim_convert::StorageError),
+    #[error(transparent)]
+    Gait(#[from] crate::emg::gait::GaitError),
+    #[error(
+        "{path}: fewer than two heel strikes inside the recording ({found} found): no full cycle"
+    )]
+    NoCycle { path: String, found: usize },
+    #[error("{path}: none of the mapped coordinates or muscles is a column")]
+    NoColumns { path: String },
+}
+
+/// The column holding a model output, in the naming conventions of OpenSim (`coord`,
+/// `/forceset/m/activation`) and SCONE/HyFyDy (`m.activation`).
+fn find_column<'a>(s: &'a opensim_convert::Storage, name: &str, muscle: bool) -> Option<&'a [f64]> {
+    if muscle {
+        s.column(&format!("{name}.activation"))
+            .or_else(|| s.column(&format!("/forceset/{name}/activation")))
+            .or_else(|| s.column(name))
+    } else {
+        s.column(name)
+            .or_else(|| s.column(&format!("{name}/value")))
+    }
+}
+
+/// A time-series rollout (OpenSim `.mot`/`.sto`, SCONE/HyFyDy `.sto`: activations and
+/// coordinates; `inDegrees` decides the angle unit) cut into gait cycles at `strikes` (times of
+/// consecutive heel strikes of the scored side), each normalised to 101 points, and averaged
+/// into one waveform for speed bin `bin`.
+pub fn read_storage(
+    path: &Path,
+    label: &str,
+    map: &ChannelMap,
+    bin: &str,
+    strikes: &[f64],
+) -> Result<Rollout, SeriesError> {
+    use crate::emg::gait::normalise_cycle;
+    let s = opensim_convert::Storage::read(path)?;
+    let shown = path.display().to_string();
+    let (t0, t1) = (s.time[0], s.time[s.time.len() - 1]);
+    let inside: Vec<f64> = strikes
+        .iter()
+        .copied()
+        .filter(|&t| t >= t0 && t <= t1)
+        .collect();
+    if inside.len() < 2 {
+        return Err(SeriesError::NoCycle {
+            path: shown,
+            found: inside.len(),
+        });
+    }
+    let to_rad = if s.in_degrees() == Some(true) {
+        std::f64::consts::PI / 180.0
+    } else {
+        1.0
+    };
+    let mut wanted: Vec<(String, bool)> = map
+        .joints
+        .values()
+        .map(|j| (j.coordinate.clone(), false))
+        .collect();
+    wanted.extend(map.emg.values().flatten().map(|m| (m.clone(), true)));
+    let mut w = Waveforms {
+        pct_gait: (0..=100).map(f64::from).collect(),
+        series: BTreeMap::new(),
+    };
+    for (name, muscle) in wanted {
+        let Some(col) = find_column(&s, &name, muscle) else {
+            continue;
+        };
+        let scale = if muscle { 1.0 } else { to_rad };
+        let y: Vec<f64> = col.iter().map(|v| v * scale).collect();
+        let mut mean = [0.0; 101];
+        for pair in inside.windows(2) {
+            let c = normalise_cycle(&name, &s.time, &y, pair[0], pair[1])?;
+            mean.iter_mut().zip(c).for_each(|(m, v)| *m += v);
+        }
+        let n = (inside.len() - 1) as f64;
+        w.series.insert(name, mean.iter().map(|m| m / n).collect());
+    }
+    if w.series.is_empty() {
+        return Err(SeriesError::NoColumns { path: shown });
+    }
+    Ok(Rollout {
+        label: label.to_owned(),
+        bins: BTreeMap::from([(bin.to_owned(), w)]),
+    })
+}
