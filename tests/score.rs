@@ -118,7 +118,7 @@ fn copies_score_zero_and_offsets_score_their_offset() {
     let tex = std::fs::read_to_string(out.join("table.tex")).unwrap();
     assert!(tex.contains("\\textbf{0.000}") && tex.contains("\\begin{tabular}"));
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
-    assert!(csv.starts_with("kind,channel,model,bin,rmse,r,n\n"));
+    assert!(csv.starts_with("kind,channel,model,bin,rmse,r,n,rmse_lo,rmse_hi,r_lo,r_hi,"));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["bins"].as_array().unwrap().len(), 5);

@@ -4,6 +4,7 @@
 //! (`metrics`, `table`); channel maps (`map`), rollouts from files (`rollout`), and the
 //! tables, result files (`render`), figures and the HTML report (`figures`).
 
+pub mod bootstrap;
 pub mod figures;
 pub mod map;
 pub mod metrics;

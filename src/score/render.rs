@@ -161,28 +161,47 @@ pub fn latex(t: &ScoreTable) -> String {
     out
 }
 
-/// Long CSV: one line per channel, model and bin (or "pooled").
+/// Long CSV: one line per channel, model and bin (or "pooled"); the pooled lines also carry the
+/// bootstrap 95% intervals and the paired p-values against the first model, where available.
 pub fn csv(t: &ScoreTable) -> String {
-    let mut out = String::from("kind,channel,model,bin,rmse,r,n\n");
+    let mut out = String::from(
+        "kind,channel,model,bin,rmse,r,n,rmse_lo,rmse_hi,r_lo,r_hi,rmse_p_vs_first,r_p_vs_first\n",
+    );
     let kind = |k: Kind| if k == Kind::Joint { "joint" } else { "muscle" };
+    let num = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:?}"));
     for row in &t.rows {
         for (m, model) in t.models.iter().enumerate() {
-            let mut put = |bin: &str, c: &Cell| {
+            let mut put = |bin: &str, c: &Cell, extra: [Option<f64>; 6]| {
+                let extra: Vec<String> = extra.iter().map(|v| num(*v)).collect();
                 let _ = writeln!(
                     out,
-                    "{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{}",
                     kind(row.kind),
                     row.channel,
                     model,
                     bin,
-                    c.rmse.map_or(String::new(), |v| format!("{v:?}")),
-                    c.r.map_or(String::new(), |v| format!("{v:?}")),
-                    c.n
+                    num(c.rmse),
+                    num(c.r),
+                    c.n,
+                    extra.join(",")
                 );
             };
-            put("pooled", &row.pooled[m]);
+            let ci = row.intervals[m];
+            let pt = row.paired[m];
+            put(
+                "pooled",
+                &row.pooled[m],
+                [
+                    ci.map(|u| u.rmse.lo),
+                    ci.map(|u| u.rmse.hi),
+                    ci.and_then(|u| u.r.map(|r| r.lo)),
+                    ci.and_then(|u| u.r.map(|r| r.hi)),
+                    pt.map(|p| p.rmse_p),
+                    pt.and_then(|p| p.r_p),
+                ],
+            );
             for (b, bin) in t.bins.iter().enumerate() {
-                put(bin, &row.per_bin[b][m]);
+                put(bin, &row.per_bin[b][m], [None; 6]);
             }
         }
     }

@@ -114,6 +114,7 @@ pub fn read_storage(
     let mut w = Waveforms {
         pct_gait: (0..=100).map(f64::from).collect(),
         series: BTreeMap::new(),
+        cycles: BTreeMap::new(),
     };
     for (name, muscle) in wanted {
         let Some(col) = find_column(&s, &name, muscle) else {
@@ -122,12 +123,16 @@ pub fn read_storage(
         let scale = if muscle { 1.0 } else { to_rad };
         let y: Vec<f64> = col.iter().map(|v| v * scale).collect();
         let mut mean = [0.0; 101];
+        let mut each = Vec::new();
         for pair in inside.windows(2) {
             let c = normalise_cycle(&name, &s.time, &y, pair[0], pair[1])?;
             mean.iter_mut().zip(c).for_each(|(m, v)| *m += v);
+            each.push(c.to_vec());
         }
         let n = (inside.len() - 1) as f64;
-        w.series.insert(name, mean.iter().map(|m| m / n).collect());
+        w.series
+            .insert(name.clone(), mean.iter().map(|m| m / n).collect());
+        w.cycles.insert(name, each);
     }
     if w.series.is_empty() {
         return Err(SeriesError::NoColumns { path: shown });

@@ -8,6 +8,7 @@
 
 use std::collections::BTreeMap;
 
+use super::bootstrap::{self, BinCycles, PairedTest, Uncertainty};
 use super::map::ChannelMap;
 use super::metrics::{MetricError, pearson, rmse};
 use crate::io::schwartz2008::{Band, SpeedBin};
@@ -29,6 +30,9 @@ pub struct Waveforms {
     /// Percent of the gait cycle, increasing, covering 0..100.
     pub pct_gait: Vec<f64>,
     pub series: BTreeMap<String, Vec<f64>>,
+    /// The single cycles behind `series` (same points), when the rollout has them: they give
+    /// the bootstrap intervals.
+    pub cycles: BTreeMap<String, Vec<Vec<f64>>>,
 }
 
 /// RMSE and r of one model on one channel (None: no data, shown "-" or "n/a").
@@ -57,6 +61,11 @@ pub struct Row {
     pub pooled: Vec<Cell>,
     /// Per bin (in `ScoreTable::bins` order), per model.
     pub per_bin: Vec<Vec<Cell>>,
+    /// Bootstrap 95% intervals over each model's cycles (None without cycles).
+    pub intervals: Vec<Option<Uncertainty>>,
+    /// Paired test of each model against the first (None for the first, or without matching
+    /// cycles).
+    pub paired: Vec<Option<PairedTest>>,
 }
 
 /// The scores of all models.
@@ -116,6 +125,47 @@ fn model_series(w: &Waveforms, members: &[(String, f64)], at: &[f64]) -> Option<
     }
     let k = members.len() as f64;
     Some(sum.into_iter().map(|s| s / k).collect())
+}
+
+/// (human mean, model cycles) of one matched bin.
+type BinPair = (Vec<f64>, Option<Vec<Vec<f64>>>);
+
+/// The bins of one model as bootstrap input, when every bin has cycles.
+fn as_bins(c: &[BinPair]) -> Option<Vec<BinCycles<'_>>> {
+    c.iter()
+        .map(|(h, cy)| {
+            cy.as_ref().map(|cy| BinCycles {
+                human: h,
+                cycles: cy.clone(),
+            })
+        })
+        .collect()
+}
+
+/// The model's single cycles for a channel in one bin, resampled to the human points.
+fn model_cycles(w: &Waveforms, members: &[(String, f64)], at: &[f64]) -> Option<Vec<Vec<f64>>> {
+    let per: Vec<&Vec<Vec<f64>>> = members
+        .iter()
+        .map(|(n, _)| w.cycles.get(n))
+        .collect::<Option<_>>()?;
+    let n = per[0].len();
+    if n == 0 || per.iter().any(|c| c.len() != n) {
+        return None;
+    }
+    let k = members.len() as f64;
+    Some(
+        (0..n)
+            .map(|i| {
+                let mut sum = vec![0.0; at.len()];
+                for ((_, scale), cyc) in members.iter().zip(&per) {
+                    for (s, v) in sum.iter_mut().zip(resample(w, &cyc[i], at)) {
+                        *s += scale * v;
+                    }
+                }
+                sum.into_iter().map(|s| s / k).collect()
+            })
+            .collect(),
+    )
 }
 
 fn check_rollout(r: &Rollout) -> Result<(), ScoreError> {
@@ -228,9 +278,12 @@ pub fn score(
         };
         let mut pooled = Vec::new();
         let mut per_bin = vec![Vec::new(); human.len()];
+        // Per model: (human mean, model cycles) per matched bin, for the bootstrap.
+        let mut cycles: Vec<Vec<BinPair>> = Vec::new();
         for r in rollouts {
             let (mut hh, mut mm) = (Vec::new(), Vec::new());
             let mut missing = false;
+            let mut mine = Vec::new();
             for (bi, b) in human.iter().enumerate() {
                 let (Some(band), Some(w)) = (band_of(*kind, channel, b), r.bins.get(&b.name))
                 else {
@@ -244,6 +297,7 @@ pub fn score(
                 };
                 let h: Vec<f64> = band.mean.iter().map(|v| v * scale_h).collect();
                 per_bin[bi].push(cell(channel, &h, &model, report)?);
+                mine.push((h.clone(), model_cycles(w, members, &band.pct_gait)));
                 hh.extend(h);
                 mm.extend(model);
             }
@@ -256,12 +310,31 @@ pub fn score(
                 ));
             }
             pooled.push(cell(channel, &hh, &mm, report)?);
+            cycles.push(mine);
         }
+        let seed = |m: usize| 0x5eed_u64 ^ ((rows.len() as u64) << 32) ^ m as u64;
+        let intervals = cycles
+            .iter()
+            .enumerate()
+            .map(|(m, c)| as_bins(c).and_then(|b| bootstrap::intervals(&b, report, seed(m))))
+            .collect();
+        let paired = cycles
+            .iter()
+            .enumerate()
+            .map(|(m, c)| {
+                let (a, b) = (as_bins(&cycles[0])?, as_bins(c)?);
+                (m > 0)
+                    .then(|| bootstrap::paired(&a, &b, report, seed(1000 + m)))
+                    .flatten()
+            })
+            .collect();
         rows.push(Row {
             kind: *kind,
             channel: channel.clone(),
             pooled,
             per_bin,
+            intervals,
+            paired,
         });
     }
     let (joints, muscles): (Vec<&Row>, Vec<&Row>) =
