@@ -64,7 +64,10 @@ fn copies_score_zero_and_offsets_score_their_offset() {
         musclebench::score::score_files("schwartz2008", &[exact, shifted], None, None, &out, false)
             .unwrap();
     assert_eq!(t.models, ["synthetic_exact", "synthetic_shifted"]);
-    assert_eq!(files.len(), 7);
+    assert_eq!(files.len(), 9);
+    // PNGs rendered with the shipped font: a PNG signature and the SVG's aspect ratio.
+    let png = std::fs::read(out.join("activations.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     // The figures are well-formed XML with one line per speed bin in every panel, and the
     // report embeds them.
     for fig in ["kinematics.svg", "activations.svg"] {

@@ -224,3 +224,39 @@ pub fn report_html(t: &ScoreTable, table_md: &str, kinematics: &str, activations
     );
     html
 }
+
+/// Errors rasterising a figure.
+#[derive(Debug, thiserror::Error)]
+pub enum RasterError {
+    #[error("figure SVG: {0}")]
+    Svg(String),
+    #[error("figure PNG: {0}")]
+    Png(String),
+}
+
+/// Rasterises one of these SVGs to PNG with the font the crate ships (Ubuntu Light, from
+/// epaint_default_fonts), so it works on machines without system fonts or fontconfig.
+pub fn png(svg: &str, scale: f32) -> Result<Vec<u8>, RasterError> {
+    use resvg::{tiny_skia, usvg};
+    let mut opt = usvg::Options::default();
+    let db = std::sync::Arc::make_mut(&mut opt.fontdb);
+    db.load_font_data(epaint_default_fonts::UBUNTU_LIGHT.to_vec());
+    db.set_sans_serif_family("Ubuntu");
+    opt.font_family = "Ubuntu".into();
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| RasterError::Svg(e.to_string()))?;
+    let size = tree
+        .size()
+        .to_int_size()
+        .scale_by(scale)
+        .ok_or_else(|| RasterError::Png("empty figure".into()))?;
+    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| RasterError::Png("size".into()))?;
+    resvg::render(
+        &tree,
+        tiny_skia::Transform::from_scale(scale, scale),
+        &mut pixmap.as_mut(),
+    );
+    pixmap
+        .encode_png()
+        .map_err(|e| RasterError::Png(e.to_string()))
+}

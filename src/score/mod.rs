@@ -33,6 +33,8 @@ pub enum RunError {
     Series(#[from] rollout::SeriesError),
     #[error("{path}: no column `{column}`")]
     Column { path: String, column: String },
+    #[error(transparent)]
+    Raster(#[from] figures::RasterError),
     #[error("{0}: a time-series rollout needs --grf (heel strikes cut it into cycles) and --bin")]
     NeedsCycles(String),
 }
@@ -98,10 +100,13 @@ pub fn score_files(
     let kin = figures::svg(&human, &models, &map, table::Kind::Joint);
     let act = figures::svg(&human, &models, &map, table::Kind::Muscle);
     let html = figures::report_html(&t, &render::markdown(&t), &kin, &act);
+    let (kin_png, act_png) = (figures::png(&kin, 2.0)?, figures::png(&act, 2.0)?);
     let extra = vec![
-        ("kinematics.svg", kin),
-        ("activations.svg", act),
-        ("report.html", html),
+        ("kinematics.svg", kin.into_bytes()),
+        ("activations.svg", act.into_bytes()),
+        ("kinematics.png", kin_png),
+        ("activations.png", act_png),
+        ("report.html", html.into_bytes()),
     ];
     let files = render::write_outputs(out, &t, extra, force)?;
     Ok((t, files))

@@ -214,7 +214,7 @@ pub fn csv(t: &ScoreTable) -> String {
 pub fn write_outputs(
     dir: &Path,
     t: &ScoreTable,
-    extra: Vec<(&'static str, String)>,
+    extra: Vec<(&'static str, Vec<u8>)>,
     force: bool,
 ) -> Result<Vec<PathBuf>, IoError> {
     let io = |path: &Path| {
@@ -231,19 +231,21 @@ pub fn write_outputs(
     let tmp = dir.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-    let mut files = vec![
+    let mut files: Vec<(&str, Vec<u8>)> = vec![
         (
             "results.json",
-            serde_json::to_string_pretty(t).expect("serialisable"),
+            serde_json::to_string_pretty(t)
+                .expect("serialisable")
+                .into_bytes(),
         ),
-        ("results.csv", csv(t)),
-        ("table.md", markdown(t)),
-        ("table.tex", latex(t)),
+        ("results.csv", csv(t).into_bytes()),
+        ("table.md", markdown(t).into_bytes()),
+        ("table.tex", latex(t).into_bytes()),
     ];
     files.extend(extra);
     let result = (|| {
         for (f, text) in &files {
-            write_atomic(&tmp.join(f), text.as_bytes(), false)?;
+            write_atomic(&tmp.join(f), text, false)?;
         }
         if dir.exists() {
             std::fs::remove_dir_all(dir).map_err(io(dir))?;
