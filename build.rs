@@ -95,4 +95,32 @@ fn main() {
         models.display()
     );
     println!("cargo::rustc-env=MUSCLEBENCH_CACHE_DIR={}", cache.display());
+    println!(
+        "cargo::rustc-env=MUSCLEBENCH_EDIT_CODE_HASH={}",
+        edit_code_hash()
+    );
+}
+
+/// Hash of the code that builds derived models (`src/mjcf`, `src/sim`), so models cached
+/// under `.cache/models/` are rebuilt whenever that code changes.
+fn edit_code_hash() -> String {
+    use sha2::{Digest, Sha256};
+    let mut files = Vec::new();
+    for dir in ["src/mjcf", "src/sim"] {
+        println!("cargo::rerun-if-changed={dir}");
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            files.extend(entries.filter_map(|e| e.ok()).map(|e| e.path()));
+        }
+    }
+    files.sort();
+    let mut h = Sha256::new();
+    for f in files {
+        h.update(f.display().to_string().as_bytes());
+        h.update(std::fs::read(&f).unwrap_or_default());
+    }
+    h.finalize()
+        .iter()
+        .take(8)
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }

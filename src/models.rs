@@ -2,18 +2,21 @@
 //!
 //! `build.rs` unpacks the pinned `musclemimic_models==1.0.6` wheel into the repo's `.cache/`;
 //! [`myofullbody`] and [`resolve`] find files there. A model argument on the command line is
-//! either one of [`NAMES`] or a path to an MJCF file.
+//! either one of [`NAMES`] or a path to an MJCF file. The MM240 models are built from their
+//! recipes (`mjcf/recipes/`) on first use and cached.
 
 use std::path::{Path, PathBuf};
 
 /// Names that [`resolve`] accepts in place of a path.
-pub const NAMES: &[&str] = &["myofullbody"];
+pub const NAMES: &[&str] = &["myofullbody", "mm240-3d", "mm240-2d"];
 
 /// Errors locating a model.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     #[error("{}: model file missing from the provisioned cache; rebuild (cargo build) to restore it", .0.display())]
     NotProvisioned(PathBuf),
+    #[error("building model {0}: {1}")]
+    Build(String, String),
     #[error("`{0}` is neither a model name ({names}) nor an existing file", names = NAMES.join(", "))]
     Unknown(String),
 }
@@ -46,6 +49,9 @@ pub fn myofullbody() -> Result<PathBuf, ModelError> {
 pub fn resolve(name_or_path: &str) -> Result<PathBuf, ModelError> {
     match name_or_path {
         "myofullbody" => myofullbody(),
+        // Derived models are built from their recipes on first use and cached.
+        name @ ("mm240-3d" | "mm240-2d") => crate::mjcf::recipe::built(name)
+            .map_err(|e| ModelError::Build(name.to_owned(), e.to_string())),
         other if Path::new(other).is_file() => Ok(PathBuf::from(other)),
         other => Err(ModelError::Unknown(other.to_owned())),
     }

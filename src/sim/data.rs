@@ -167,6 +167,10 @@ impl Data {
     pub fn body_pos(&self, b: usize) -> [f64; 3] {
         self.raw.xpos()[b]
     }
+    /// World orientation of body `b`'s frame (w, x, y, z).
+    pub fn body_quat(&self, b: usize) -> [f64; 4] {
+        self.raw.xquat()[b]
+    }
     /// Centre of mass of the subtree rooted at body `b` (body 0: the whole model).
     pub fn subtree_com(&self, b: usize) -> [f64; 3] {
         self.raw.subtree_com()[b]

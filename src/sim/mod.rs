@@ -27,10 +27,12 @@
 //! ```
 
 mod data;
+mod geometry;
 mod index;
 mod model;
 
 pub use data::Data;
+pub use geometry::{BodyFrame, JointCoupling};
 pub use index::{ActuatorInfo, BodyInfo, Index, JointInfo, JointKind, SiteInfo, TendonInfo};
 pub use model::{EqualityInfo, Model, MuscleParams};
 
