@@ -86,3 +86,25 @@ fn a_file_that_is_not_the_workbook_is_named() {
     let e = schwartz2008::read(&bad).unwrap_err().to_string();
     assert!(e.starts_with(&bad.display().to_string()), "{e}");
 }
+
+#[test]
+fn spatiotemporal_means_are_hofs_dimensionless_triplet() {
+    let data = schwartz2008::load().unwrap();
+    // Free bin, as xlrd reads the ANOVA and Cycle Events sheets.
+    let free = data.bins[2].gait.unwrap();
+    assert!((free.speed - 0.42938836124570073).abs() < 1e-12);
+    assert!((free.cadence - 0.5647953287399871).abs() < 1e-12);
+    assert!((free.step_length - 0.7596025642353421).abs() < 1e-12);
+    assert_eq!(free.foot_off, 0.59);
+    for bin in &data.bins {
+        let g = bin.gait.unwrap();
+        // Speed = cadence x step length (means of products vs products of means: within 3 %).
+        assert!(
+            (g.speed / (g.cadence * g.step_length) - 1.0).abs() < 0.03,
+            "{}",
+            bin.name
+        );
+    }
+    let speeds: Vec<f64> = data.bins.iter().map(|b| b.gait.unwrap().speed).collect();
+    assert!(speeds.windows(2).all(|w| w[0] < w[1]), "{speeds:?}");
+}

@@ -107,6 +107,7 @@ pub fn read(path: &Path) -> Result<Falisse2019, IoError> {
     }
     Ok(Falisse2019 {
         bin: SpeedBin {
+            gait: None,
             name: BIN.into(),
             emg,
             angles,

@@ -20,6 +20,19 @@ pub struct SpeedBin {
     pub emg: BTreeMap<String, Band>,
     /// Radians.
     pub angles: BTreeMap<String, Band>,
+    /// Spatiotemporal means, where the data set gives them.
+    pub gait: Option<GaitParams>,
+}
+
+/// Bin means of the spatiotemporal parameters, dimensionless after Hof (1996): speed
+/// v / sqrt(g L), cadence (steps/s) sqrt(L / g), step length / L, with L the leg length.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GaitParams {
+    pub speed: f64,
+    pub cadence: f64,
+    pub step_length: f64,
+    /// Ipsilateral foot off, fraction of the cycle.
+    pub foot_off: f64,
 }
 
 impl Band {

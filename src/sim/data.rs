@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use mujoco_rs::mujoco_c::mj_jacSite;
+use mujoco_rs::mujoco_c::{mj_fwdPosition, mj_fwdVelocity, mj_jac, mj_jacSite, mj_rne};
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -198,6 +198,23 @@ impl Data {
         }
     }
 
+    /// Translational Jacobian (3 x nv, row-major) of the world point `point` moving with body
+    /// `b` (`mj_jac`), into `jacp`. Needs [`Data::kinematics`] first.
+    pub fn point_jacobian(&self, b: usize, point: [f64; 3], jacp: &mut [f64]) {
+        assert!(b < self.model.nbody() && jacp.len() == 3 * self.model.nv());
+        // SAFETY: ids and buffer sizes checked; jacr may be null for mj_jac.
+        unsafe {
+            mj_jac(
+                self.model.raw().ffi(),
+                self.raw.ffi(),
+                jacp.as_mut_ptr(),
+                std::ptr::null_mut(),
+                &point,
+                b as i32,
+            );
+        }
+    }
+
     /// Inverse dynamics (`mj_inverse`): the generalised forces that produce `qacc` at
     /// (`qpos`, `qvel`), contact and constraint forces included. Returns `qfrc_inverse` (nv).
     pub fn inverse(
@@ -211,6 +228,40 @@ impl Data {
         self.raw.qacc_mut().copy_from_slice(qacc);
         self.raw.inverse();
         Ok(self.raw.qfrc_inverse())
+    }
+
+    /// Inverse dynamics without constraint forces: M(q) qacc + c(q, qvel) - qfrc_passive, with
+    /// joint armature, via `mj_rne`. Contact and equality forces are left out, for solvers
+    /// that model the ground reaction themselves; written into `out` (nv).
+    pub fn inverse_unconstrained(
+        &mut self,
+        qpos: &[f64],
+        qvel: &[f64],
+        qacc: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), SimError> {
+        self.set_state(qpos, qvel)?;
+        check(&self.model, "qacc", qacc, self.model.nv())?;
+        assert_eq!(out.len(), self.model.nv(), "output must hold nv values");
+        self.raw.qacc_mut().copy_from_slice(qacc);
+        // SAFETY: model and data belong together; `out` holds nv values, what mj_rne writes.
+        unsafe {
+            let (m, d) = (self.model.raw().ffi(), self.raw.ffi_mut());
+            mj_fwdPosition(m, d);
+            mj_fwdVelocity(m, d);
+            mj_rne(m, d, 1, out.as_mut_ptr());
+        }
+        let armature = self.model.raw().dof_armature();
+        let passive = self.raw.qfrc_passive();
+        for i in 0..out.len() {
+            out[i] += armature[i] * qacc[i] - passive[i];
+        }
+        Ok(())
+    }
+
+    /// World position and orientation (row-major 3x3) of geom `g`, after kinematics.
+    pub fn geom_pose(&self, g: usize) -> ([f64; 3], [f64; 9]) {
+        (self.raw.geom_xpos()[g], self.raw.geom_xmat()[g])
     }
 
     /// Forward dynamics at the current state (`mj_forward`), without integrating.

@@ -1,7 +1,9 @@
 //! Compiled geometry and couplings that model editing needs: body frames and mass properties,
 //! the bodies a tendon path touches, and MuJoCo's joint-equality polynomials.
 
-use mujoco_rs::mujoco_c::{mjtEq, mjtWrap};
+use mujoco_rs::mujoco_c::{
+    _mjtGeomBase as mjtGeom, mj_differentiatePos, mj_integratePos, mjtEq, mjtWrap,
+};
 
 use super::Model;
 
@@ -33,7 +35,83 @@ pub struct JointCoupling {
     pub polycoef: [f64; 5],
 }
 
+/// A geom's primitive shape, for geometric queries (the lowest point of a foot).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GeomShape {
+    Sphere {
+        radius: f64,
+    },
+    /// Half-length along the local z axis.
+    Capsule {
+        radius: f64,
+        half_length: f64,
+    },
+    Box {
+        half: [f64; 3],
+    },
+    Ellipsoid {
+        radii: [f64; 3],
+    },
+    Other,
+}
+
 impl Model {
+    /// Geoms attached to body `b` with their shapes.
+    pub fn body_geoms(&self, b: usize) -> Vec<(usize, GeomShape)> {
+        let m = &**self.raw();
+        let (adr, num) = (m.body_geomadr()[b], m.body_geomnum()[b]);
+        if adr < 0 {
+            return Vec::new();
+        }
+        (adr as usize..(adr + num) as usize)
+            .map(|g| {
+                let s = m.geom_size()[g];
+                let shape = match m.geom_type()[g] {
+                    mjtGeom::mjGEOM_SPHERE => GeomShape::Sphere { radius: s[0] },
+                    mjtGeom::mjGEOM_CAPSULE => GeomShape::Capsule {
+                        radius: s[0],
+                        half_length: s[1],
+                    },
+                    mjtGeom::mjGEOM_BOX => GeomShape::Box { half: s },
+                    mjtGeom::mjGEOM_ELLIPSOID => GeomShape::Ellipsoid { radii: s },
+                    _ => GeomShape::Other,
+                };
+                (g, shape)
+            })
+            .collect()
+    }
+
+    /// Whether geom `g` collides with anything (nonzero contype or conaffinity).
+    pub fn geom_collides(&self, g: usize) -> bool {
+        let m = &**self.raw();
+        m.geom_contype()[g] != 0 || m.geom_conaffinity()[g] != 0
+    }
+
+    /// `qpos <- qpos (+) qvel dt` on the configuration manifold (`mj_integratePos`).
+    pub fn integrate_pos(&self, qpos: &mut [f64], qvel: &[f64], dt: f64) {
+        assert!(
+            qpos.len() == self.nq() && qvel.len() == self.nv(),
+            "qpos nq, qvel nv"
+        );
+        // SAFETY: sizes checked; MuJoCo reads nv and writes nq values.
+        unsafe { mj_integratePos(self.raw().ffi(), qpos.as_mut_ptr(), qvel.as_ptr(), dt) }
+    }
+
+    /// The velocity that takes `q1` to `q2` in `dt` (`mj_differentiatePos`), into `qvel`.
+    pub fn differentiate_pos(&self, qvel: &mut [f64], dt: f64, q1: &[f64], q2: &[f64]) {
+        assert!(q1.len() == self.nq() && q2.len() == self.nq() && qvel.len() == self.nv());
+        // SAFETY: sizes checked.
+        unsafe {
+            mj_differentiatePos(
+                self.raw().ffi(),
+                qvel.as_mut_ptr(),
+                dt,
+                q1.as_ptr(),
+                q2.as_ptr(),
+            )
+        }
+    }
+
     /// Frame and mass properties of body `b`.
     pub fn body_frame(&self, b: usize) -> BodyFrame {
         let m = &**self.raw();
@@ -121,6 +199,38 @@ impl Model {
                 }
             })
             .collect()
+    }
+
+    /// The independent DoFs (those no active joint equality fixes) and the map T (nv x ni)
+    /// from their velocities to all DoFs at `qpos`: a dependent joint moves with its driver by
+    /// the polynomial's slope. Generalised forces on the independent coordinates are T' f.
+    pub fn coupling_map(&self, qpos: &[f64]) -> (Vec<usize>, nalgebra::DMatrix<f64>) {
+        let joints = &self.index().joints;
+        let q0 = self.qpos0();
+        let couplings = self.joint_couplings();
+        let mut dependent = vec![false; self.nv()];
+        for c in &couplings {
+            dependent[joints[c.dependent].dof_adr] = true;
+        }
+        let independent: Vec<usize> = (0..self.nv()).filter(|&d| !dependent[d]).collect();
+        let mut t = nalgebra::DMatrix::zeros(self.nv(), independent.len());
+        let mut col = vec![usize::MAX; self.nv()];
+        for (c, &d) in independent.iter().enumerate() {
+            t[(d, c)] = 1.0;
+            col[d] = c;
+        }
+        for c in &couplings {
+            let Some(drv) = c.driver else { continue };
+            let (dof, adr) = (joints[drv].dof_adr, joints[drv].qpos_adr);
+            if col[dof] == usize::MAX {
+                continue;
+            }
+            let x = qpos[adr] - q0[adr];
+            let p = c.polycoef;
+            t[(joints[c.dependent].dof_adr, col[dof])] =
+                p[1] + x * (2.0 * p[2] + x * (3.0 * p[3] + x * 4.0 * p[4]));
+        }
+        (independent, t)
     }
 
     /// Sets every coupled (dependent) hinge or slide joint in `qpos` from its driver, so that
