@@ -12,5 +12,6 @@ pub mod mjcf;
 pub mod models;
 pub mod muscle;
 pub mod provision;
+pub mod retarget;
 pub mod score;
 pub mod sim;

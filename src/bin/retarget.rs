@@ -1,34 +1,100 @@
-//! `retarget`: fit recorded motion onto an MJCF model (GMR-style), write a MuscleMimic reference.
+//! `retarget`: fit a motion onto an MJCF model (GMR-style) and write the reference.
 
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
 use clap::Parser;
-use musclebench::cli;
+use musclebench::retarget::{self, Analysis, fit};
+use musclebench::{cli, models, sim::Model};
 use std::process::ExitCode;
 
-/// Retarget a motion (OpenSim IK .mot, markers, or a data set's gait cycle) onto a model.
+/// Retarget a motion onto a model: today a data set's normalised gait cycle (schwartz2008[:BIN])
+/// turned into a periodic walk on the source model.
 #[derive(Parser)]
 #[command(name = "retarget", version)]
 struct Cli {
-    /// Motion file or data set name.
+    /// Data set and speed bin, e.g. `schwartz2008:Free`.
     #[arg(long)]
     motion: String,
-    /// Target model (file or provisioned name).
+    /// Target model (file or provisioned name: mm240-2d, mm240-3d, myofullbody).
     #[arg(long)]
     target: String,
-    /// Output trajectory (.npz, MuscleMimic layout).
+    /// Output: fitted coordinates as an OpenSim .mot (the MuscleMimic .npz is not built yet).
     #[arg(long)]
-    out: String,
-    /// Source model of the motion.
-    #[arg(long)]
-    source: Option<String>,
+    out: PathBuf,
+    /// Source model the motion is posed on.
+    #[arg(long, default_value = "mm240-3d")]
+    source: String,
     /// Analysis JSON with the fit's quality metrics.
     #[arg(long)]
-    report: Option<String>,
-    /// Fitted coordinates as an OpenSim .mot.
+    report: Option<PathBuf>,
+    /// Match table (TOML: [sites] name = { position, rotation }); default: MuscleMimic's sites.
     #[arg(long)]
-    mot: Option<String>,
+    sites: Option<PathBuf>,
+    /// Gait cycles to write.
+    #[arg(long, default_value_t = 3)]
+    cycles: usize,
+    /// Frames per gait cycle.
+    #[arg(long, default_value_t = 100)]
+    frames: usize,
+    /// Replace existing outputs.
+    #[arg(long)]
+    force: bool,
 }
 
 fn main() -> ExitCode {
-    let _args = Cli::parse();
-    cli::run(|| cli::not_built("retarget", 6))
+    let args = Cli::parse();
+    cli::run(|| run(args))
+}
+
+fn run(args: Cli) -> Result<()> {
+    if args.out.extension().is_some_and(|e| e == "npz") {
+        bail!(
+            "{}: the MuscleMimic .npz writer is not built yet (tracked in issue #6); write a .mot",
+            args.out.display()
+        );
+    }
+    for p in std::iter::once(&args.out).chain(args.report.as_ref()) {
+        if p.exists() && !args.force {
+            bail!(
+                "{}: already exists; not overwritten (use --force to replace it)",
+                p.display()
+            );
+        }
+    }
+    let bin = retarget::dataset_bin(&args.motion)?;
+    let source = Model::from_file(models::resolve(&args.source)?)?;
+    let target = Model::from_file(models::resolve(&args.target)?)?;
+    let weights = match &args.sites {
+        Some(p) => fit::read_match_file(p)?,
+        None => fit::read_match(fit::DEFAULT_MATCH, "default match table")?,
+    };
+    let bar = indicatif::ProgressBar::new_spinner().with_message(format!(
+        "fitting {} ({}) onto {}",
+        args.motion, bin.name, args.target
+    ));
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let reference =
+        retarget::walk_reference(&source, &target, &bin, args.cycles, args.frames, &weights)?;
+    bar.finish_and_clear();
+    retarget::write_mot(&reference, &args.out, args.force)?;
+    let analysis = Analysis::of(&reference);
+    if let Some(p) = &args.report {
+        let json = serde_json::to_string_pretty(&analysis).context("serialising the analysis")?;
+        musclebench::io::write_atomic(p, json.as_bytes(), args.force)?;
+    }
+    println!(
+        "{} frames at {:.1} Hz ({:.2} m/s, stride {:.3} s); site RMSE {:.1} mm; {:.2} ms/frame to fit",
+        analysis.frames,
+        analysis.fps,
+        analysis.speed_m_per_s,
+        analysis.stride_time_s,
+        1e3 * analysis.mean_site_position_rmse,
+        analysis.fit_ms_per_frame
+    );
+    println!("wrote {}", args.out.display());
+    if let Some(p) = &args.report {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
 }

@@ -1,0 +1,69 @@
+//! The ground: the lowest point of a model's feet, from the collision geoms of the foot bodies
+//! (calcn_*, toes_*) as MuJoCo places them. Heights are world z (MuJoCo is z-up).
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::sim::{Data, GeomShape, Model};
+
+/// Bodies whose geoms make the feet.
+pub const FOOT_BODIES: [&str; 4] = ["calcn_r", "toes_r", "calcn_l", "toes_l"];
+
+/// The colliding geoms of the feet, per side (right first).
+#[derive(Debug, Clone)]
+pub struct Feet {
+    pub right: Vec<(usize, GeomShape)>,
+    pub left: Vec<(usize, GeomShape)>,
+}
+
+impl Feet {
+    /// The feet of `model`; sides without foot bodies stay empty.
+    pub fn of(model: &Model) -> Feet {
+        let side = |names: [&str; 2]| {
+            names
+                .iter()
+                .filter_map(|n| model.index().body(n))
+                .flat_map(|b| model.body_geoms(b))
+                .filter(|(g, s)| model.geom_collides(*g) && *s != GeomShape::Other)
+                .collect::<Vec<_>>()
+        };
+        Feet {
+            right: side([FOOT_BODIES[0], FOOT_BODIES[1]]),
+            left: side([FOOT_BODIES[2], FOOT_BODIES[3]]),
+        }
+    }
+
+    /// Lowest world z of each side's geoms (right, left), after kinematics.
+    pub fn lowest(&self, data: &Data) -> (f64, f64) {
+        let low = |geoms: &[(usize, GeomShape)]| {
+            geoms
+                .iter()
+                .map(|(g, s)| lowest_point(data, *g, s))
+                .fold(f64::INFINITY, f64::min)
+        };
+        (low(&self.right), low(&self.left))
+    }
+}
+
+/// Lowest world z of one primitive geom, after kinematics.
+pub fn lowest_point(data: &Data, g: usize, shape: &GeomShape) -> f64 {
+    let (pos, mat) = data.geom_pose(g);
+    let r = Matrix3::from_row_slice(&mat);
+    let z = pos[2];
+    // Row 2 of R: the world z of each local axis.
+    let zrow = Vector3::new(r[(2, 0)], r[(2, 1)], r[(2, 2)]);
+    match *shape {
+        GeomShape::Sphere { radius } => z - radius,
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => z - half_length * zrow[2].abs() - radius,
+        GeomShape::Box { half } => z - (0..3).map(|i| half[i] * zrow[i].abs()).sum::<f64>(),
+        GeomShape::Ellipsoid { radii } => {
+            z - (0..3)
+                .map(|i| (radii[i] * zrow[i]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        }
+        GeomShape::Other => f64::INFINITY,
+    }
+}

@@ -1,0 +1,432 @@
+//! Retargeting: reference motion on a target MJCF model, from recorded or normative motion.
+//!
+//! GMR-style (General Motion Retargeting, as MuscleMimic's GMR-Fit uses it) but exact: the
+//! target follows the source's mimic-site poses by damped least squares on MuJoCo's site
+//! Jacobians ([`fit`]), with joint limits and knee couplings held, not penalised. Sources:
+//! gait-cycle-normalised joint angles turned into a periodic walk ([`walk`]). The fitted stride
+//! is made periodic and smooth (12 Fourier harmonics per independent coordinate), put on the
+//! ground ([`ground`]: the lowest foot point at z = 0), repeated over cycles with the pelvis
+//! progressing at the walking speed, and differentiated on MuJoCo's configuration manifold
+//! (`mj_differentiatePos`) for qvel and qacc.
+
+pub mod fit;
+pub mod ground;
+pub mod walk;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use crate::io::gaitdata::{Band, SpeedBin};
+use crate::sim::{JointKind, Model, SimError};
+use fit::{FitOptions, Fitter, Weights, site_poses};
+use walk::Periodic;
+
+/// Errors of retargeting, naming the model, coordinate, site or frame involved.
+#[derive(Debug, thiserror::Error)]
+pub enum RetargetError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error("model {model}: no coordinate `{name}`")]
+    MissingCoordinate { model: String, name: String },
+    #[error("model {model} lacks the mimic sites {sites} (add them with `mjcf add-mimic-sites`)")]
+    MissingSites { model: String, sites: String },
+    #[error("the fit did not converge at t = {time:.3} s after {iterations} iterations")]
+    NoConvergence { time: f64, iterations: usize },
+    #[error("{0}")]
+    Data(String),
+    #[error(transparent)]
+    Storage(#[from] opensim_convert::storage::StorageError),
+}
+
+/// Harmonics kept in the vertical ground shift.
+const GROUND_HARMONICS: usize = 2;
+
+/// A reference motion on a target model: frames at `fps`, whole gait cycles of
+/// `cycle_frames` frames each, starting at right heel strike.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    pub model: Model,
+    pub fps: f64,
+    pub cycle_frames: usize,
+    pub qpos: Vec<Vec<f64>>,
+    pub qvel: Vec<Vec<f64>>,
+    pub qacc: Vec<Vec<f64>>,
+    /// Walking speed (m/s) and stride time (s).
+    pub speed: f64,
+    pub stride_time: f64,
+    /// Position RMSE per site over the stride (m), target against source.
+    pub site_rmse: BTreeMap<String, f64>,
+    /// Largest penetration and float of the lowest foot point after smoothing (m).
+    pub ground_error: (f64, f64),
+    /// Seconds spent fitting per frame.
+    pub fit_seconds_per_frame: f64,
+}
+
+/// The root coordinate that carries forward progression, and its sign along the forward axis.
+fn progression(model: &Model) -> Result<(usize, f64, usize), RetargetError> {
+    let idx = model.index();
+    if let Some(j) = idx
+        .joint("root")
+        .filter(|&j| idx.joints[j].kind == JointKind::Free)
+    {
+        // MyoFullBody: forward is -y, up is z.
+        let adr = idx.joints[j].qpos_adr;
+        return Ok((adr + 1, -1.0, adr + 2));
+    }
+    match (idx.joint("pelvis_tx"), idx.joint("pelvis_ty")) {
+        (Some(x), Some(y)) => Ok((idx.joints[x].qpos_adr, 1.0, idx.joints[y].qpos_adr)),
+        _ => Err(RetargetError::MissingCoordinate {
+            model: model.label().to_owned(),
+            name: "root (free) or pelvis_tx/pelvis_ty".into(),
+        }),
+    }
+}
+
+/// Smooths one stride of a coordinate (periodic samples) with the Fourier series.
+fn smooth(samples: &[f64]) -> Vec<f64> {
+    smooth_to(samples, walk::HARMONICS)
+}
+
+/// Smooths one stride with `harmonics` Fourier harmonics.
+fn smooth_to(samples: &[f64], harmonics: usize) -> Vec<f64> {
+    let n = samples.len();
+    let mut mean = samples.to_vec();
+    mean.push(samples[0]);
+    let band = Band {
+        pct_gait: (0..=n).map(|k| 100.0 * k as f64 / n as f64).collect(),
+        mean,
+        sd: vec![0.0; n + 1],
+    };
+    let f = Periodic::fit_harmonics(&band, harmonics);
+    (0..n).map(|k| f.at(k as f64 / n as f64)).collect()
+}
+
+/// Retargets a periodic walk of `bin`, built on `source`, onto `target`: `cycles` gait cycles
+/// of `cycle_frames` frames each.
+pub fn walk_reference(
+    source: &Model,
+    target: &Model,
+    bin: &SpeedBin,
+    cycles: usize,
+    cycle_frames: usize,
+    weights: &BTreeMap<String, Weights>,
+) -> Result<Reference, RetargetError> {
+    let walk = walk::periodic_walk(source, bin, cycle_frames)?;
+    let names: Vec<String> = weights.keys().cloned().collect();
+    let missing: Vec<&str> = names
+        .iter()
+        .filter(|s| source.index().site(s).is_none())
+        .map(String::as_str)
+        .collect();
+    if !missing.is_empty() {
+        return Err(RetargetError::MissingSites {
+            model: source.label().to_owned(),
+            sites: missing.join(", "),
+        });
+    }
+    let targets = site_poses(source, &walk.qpos, &names)?;
+    let mut fitter = Fitter::new(target, weights, FitOptions::default())?;
+    // Coordinates the source and target share (same name, hinge or slide) are kept.
+    let shared: Vec<String> = target
+        .index()
+        .joints
+        .iter()
+        .filter(|j| {
+            j.kind.nq() == 1
+                && source
+                    .index()
+                    .joint(&j.name)
+                    .is_some_and(|s| source.index().joints[s].kind == j.kind)
+        })
+        .map(|j| j.name.clone())
+        .collect();
+    let shared = fitter.with_coordinates(&shared, fit::COORDINATE_WEIGHT);
+    let shared_adr: Vec<usize> = shared
+        .iter()
+        .map(|n| source.index().joints[source.index().joint(n).expect("shared")].qpos_adr)
+        .collect();
+    let coords: Vec<Vec<f64>> = walk
+        .qpos
+        .iter()
+        .map(|q| shared_adr.iter().map(|&a| q[a]).collect())
+        .collect();
+    let h = walk.stride_time / cycle_frames as f64;
+
+    // Fit the stride twice round, so the first frame is warm-started like every other.
+    let started = std::time::Instant::now();
+    let mut d = target.make_data();
+    let mut q = target.qpos0().to_vec();
+    let mut fitted = vec![Vec::new(); cycle_frames];
+    for pass in 0..2 {
+        for k in 0..cycle_frames {
+            let prev = (pass > 0 || k > 0).then(|| q.clone());
+            let f = fitter.fit_frame(
+                &mut d,
+                &targets[k],
+                &coords[k],
+                &q,
+                prev.as_deref(),
+                k as f64 * h,
+            )?;
+            q = f.qpos;
+            fitted[k] = q.clone();
+        }
+    }
+    let fit_seconds_per_frame = started.elapsed().as_secs_f64() / (2 * cycle_frames) as f64;
+
+    // Smooth the independent coordinates, then re-derive the coupled ones.
+    let (fwd, _, up) = progression(target)?;
+    let coupled: std::collections::BTreeSet<usize> = target
+        .joint_couplings()
+        .iter()
+        .map(|c| target.index().joints[c.dependent].qpos_adr)
+        .collect();
+    let nq = target.nq();
+    let mut stride = fitted.clone();
+    for i in (0..nq).filter(|i| !coupled.contains(i)) {
+        let s = smooth(&fitted.iter().map(|q| q[i]).collect::<Vec<_>>());
+        for (q, v) in stride.iter_mut().zip(s) {
+            q[i] = v;
+        }
+    }
+    if let Some(j) = target
+        .index()
+        .joint("root")
+        .filter(|&j| target.index().joints[j].kind == JointKind::Free)
+    {
+        let a = target.index().joints[j].qpos_adr + 3;
+        for q in stride.iter_mut() {
+            let n = (q[a..a + 4].iter().map(|x| x * x).sum::<f64>()).sqrt();
+            q[a..a + 4].iter_mut().for_each(|x| *x /= n);
+        }
+    }
+    // Smoothing may overshoot a limit where the fit sat on it: back inside, then couplings.
+    let limited: Vec<(usize, [f64; 2])> = target
+        .index()
+        .joints
+        .iter()
+        .filter(|j| j.kind.nq() == 1 && !coupled.contains(&j.qpos_adr))
+        .filter_map(|j| j.range.map(|r| (j.qpos_adr, r)))
+        .collect();
+    for q in stride.iter_mut() {
+        for &(adr, [lo, hi]) in &limited {
+            q[adr] = q[adr].clamp(lo, hi);
+        }
+        target.apply_couplings(q);
+    }
+    // Ground: lowest foot point on z = 0, the shift smoothed like the coordinates.
+    let feet = ground::Feet::of(target);
+    let zeros = vec![0.0; target.nv()];
+    let mut low = Vec::with_capacity(cycle_frames);
+    for q in &stride {
+        d.set_kinematics(q, &zeros)?;
+        let (r, l) = feet.lowest(&d);
+        low.push(r.min(l));
+    }
+    // The body's height moves with the gait's low harmonics (the second dominates); higher ones
+    // would only follow the switching between foot geoms and demand unphysical accelerations.
+    let shift = smooth_to(&low, GROUND_HARMONICS);
+    let mut ground_error = (0.0_f64, 0.0_f64);
+    for ((q, s), l) in stride.iter_mut().zip(&shift).zip(&low) {
+        q[up] -= s;
+        ground_error.0 = ground_error.0.max(s - l);
+        ground_error.1 = ground_error.1.max(l - s);
+    }
+
+    // Site errors over the stride (without progression).
+    let final_poses = site_poses(target, &stride, &names)?;
+    let site_rmse = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            let ms = (0..cycle_frames)
+                .map(|k| (final_poses[k][i].pos - targets[k][i].pos).norm_squared())
+                .sum::<f64>()
+                / cycle_frames as f64;
+            (n.clone(), ms.sqrt())
+        })
+        .collect();
+
+    // Velocities and accelerations on the periodic stride, then the cycles with progression.
+    let nv = target.nv();
+    let step = |a: &[f64], b: &[f64]| {
+        let mut v = vec![0.0; nv];
+        target.differentiate_pos(&mut v, h, a, b);
+        v
+    };
+    let m = cycle_frames;
+    let (mut qvel1, mut qacc1) = (Vec::with_capacity(m), Vec::with_capacity(m));
+    for k in 0..m {
+        let (p, n) = (&stride[(k + m - 1) % m], &stride[(k + 1) % m]);
+        let (back, ahead) = (step(p, &stride[k]), step(&stride[k], n));
+        qvel1.push(
+            back.iter()
+                .zip(&ahead)
+                .map(|(a, b)| 0.5 * (a + b))
+                .collect::<Vec<_>>(),
+        );
+        qacc1.push(
+            back.iter()
+                .zip(&ahead)
+                .map(|(a, b)| (b - a) / h)
+                .collect::<Vec<_>>(),
+        );
+    }
+    let fwd_dof = target
+        .index()
+        .joints
+        .iter()
+        .find(|j| j.qpos_adr <= fwd && fwd < j.qpos_adr + j.kind.nq())
+        .map(|j| j.dof_adr + (fwd - j.qpos_adr))
+        .expect("progression coordinate");
+    let sign = progression(target)?.1;
+    // A free joint's linear velocity is in the world frame, so progression adds to it directly.
+    let mut out = Reference {
+        model: target.clone(),
+        fps: 1.0 / h,
+        cycle_frames: m,
+        qpos: vec![],
+        qvel: vec![],
+        qacc: vec![],
+        speed: walk.speed,
+        stride_time: walk.stride_time,
+        site_rmse,
+        ground_error,
+        fit_seconds_per_frame,
+    };
+    for k in 0..cycles * m {
+        let t = k as f64 * h;
+        let mut q = stride[k % m].clone();
+        q[fwd] += sign * walk.speed * t;
+        let mut v = qvel1[k % m].clone();
+        v[fwd_dof] += sign * walk.speed;
+        out.qpos.push(q);
+        out.qvel.push(v);
+        out.qacc.push(qacc1[k % m].clone());
+    }
+    Ok(out)
+}
+
+/// Writes the reference's coordinates as an OpenSim `.mot` (hinges in degrees, slides in m;
+/// free and ball joints as their qpos components).
+pub fn write_mot(reference: &Reference, path: &Path, overwrite: bool) -> Result<(), RetargetError> {
+    let model = &reference.model;
+    let mut labels = Vec::new();
+    let mut columns: Vec<Vec<f64>> = Vec::new();
+    for j in &model.index().joints {
+        let comps: Vec<(String, usize, f64)> = match j.kind {
+            JointKind::Hinge => vec![(j.name.clone(), j.qpos_adr, 180.0 / std::f64::consts::PI)],
+            JointKind::Slide => vec![(j.name.clone(), j.qpos_adr, 1.0)],
+            JointKind::Free => ["tx", "ty", "tz", "qw", "qx", "qy", "qz"]
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (format!("{}_{c}", j.name), j.qpos_adr + i, 1.0))
+                .collect(),
+            JointKind::Ball => ["qw", "qx", "qy", "qz"]
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (format!("{}_{c}", j.name), j.qpos_adr + i, 1.0))
+                .collect(),
+        };
+        for (name, adr, scale) in comps {
+            labels.push(name);
+            columns.push(reference.qpos.iter().map(|q| q[adr] * scale).collect());
+        }
+    }
+    let mut header = BTreeMap::new();
+    header.insert("inDegrees".to_owned(), "yes".to_owned());
+    let storage = opensim_convert::storage::Storage {
+        name: "Coordinates".into(),
+        header,
+        labels,
+        time: (0..reference.qpos.len())
+            .map(|k| k as f64 / reference.fps)
+            .collect(),
+        columns,
+    };
+    storage.write(path, overwrite)?;
+    Ok(())
+}
+
+/// A data-set motion: `schwartz2008[:BIN]` (default bin Free).
+pub fn dataset_bin(motion: &str) -> Result<SpeedBin, RetargetError> {
+    let (set, bin) = motion.split_once(':').unwrap_or((motion, "Free"));
+    match set {
+        "schwartz2008" => {
+            let data =
+                crate::io::schwartz2008::load().map_err(|e| RetargetError::Data(e.to_string()))?;
+            data.bins
+                .into_iter()
+                .find(|b| {
+                    b.name.eq_ignore_ascii_case(bin)
+                        || b.name.replace(' ', "").eq_ignore_ascii_case(bin)
+                })
+                .ok_or_else(|| {
+                    RetargetError::Data(format!(
+                        "schwartz2008 has no speed bin `{bin}` (bins: {})",
+                        crate::io::schwartz2008::BINS.join(", ")
+                    ))
+                })
+        }
+        other => Err(RetargetError::Data(format!(
+            "`{other}`: not a motion file or data set this build can walk (schwartz2008[:BIN])"
+        ))),
+    }
+}
+
+/// Quality metrics of a reference, MuscleMimic's where they apply.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Analysis {
+    pub model: String,
+    pub frames: usize,
+    pub fps: f64,
+    pub speed_m_per_s: f64,
+    pub stride_time_s: f64,
+    /// Per site, m.
+    pub site_position_rmse: BTreeMap<String, f64>,
+    pub mean_site_position_rmse: f64,
+    /// Percent of frames with a limited coordinate outside its range.
+    pub joint_limit_violation_pct: f64,
+    pub max_penetration_m: f64,
+    pub max_float_m: f64,
+    pub fit_ms_per_frame: f64,
+}
+
+impl Analysis {
+    pub fn of(r: &Reference) -> Analysis {
+        // Independent coordinates only: coupled ones follow their polynomials, as MuJoCo does.
+        let (independent, _) = r.model.coupling_map(r.model.qpos0());
+        let joints: Vec<_> = r
+            .model
+            .index()
+            .joints
+            .iter()
+            .filter(|j| j.kind.nq() == 1 && independent.contains(&j.dof_adr))
+            .collect();
+        let violating = r
+            .qpos
+            .iter()
+            .filter(|q| {
+                joints.iter().any(|j| {
+                    j.range.is_some_and(|[lo, hi]| {
+                        q[j.qpos_adr] < lo - 1e-9 || q[j.qpos_adr] > hi + 1e-9
+                    })
+                })
+            })
+            .count();
+        Analysis {
+            model: r.model.label().to_owned(),
+            frames: r.qpos.len(),
+            fps: r.fps,
+            speed_m_per_s: r.speed,
+            stride_time_s: r.stride_time,
+            mean_site_position_rmse: r.site_rmse.values().sum::<f64>()
+                / r.site_rmse.len().max(1) as f64,
+            site_position_rmse: r.site_rmse.clone(),
+            joint_limit_violation_pct: 100.0 * violating as f64 / r.qpos.len().max(1) as f64,
+            max_penetration_m: r.ground_error.0,
+            max_float_m: r.ground_error.1,
+            fit_ms_per_frame: 1e3 * r.fit_seconds_per_frame,
+        }
+    }
+}

@@ -1,0 +1,103 @@
+//! Retargeting onto MM240 models, checked against the source model's own poses (libmujoco).
+
+use musclebench::retarget::{self, Analysis, fit};
+use musclebench::{models, sim::Model};
+
+fn model(name: &str) -> Model {
+    Model::from_file(models::resolve(name).unwrap()).unwrap()
+}
+
+fn weights() -> std::collections::BTreeMap<String, fit::Weights> {
+    fit::read_match(fit::DEFAULT_MATCH, "default").unwrap()
+}
+
+#[test]
+fn a_models_own_motion_fitted_onto_itself_recovers_its_coordinates() {
+    let m = model("mm240-3d");
+    let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    let walk = retarget::walk::periodic_walk(&m, &bin, 20).unwrap();
+    let w = weights();
+    let names: Vec<String> = w.keys().cloned().collect();
+    let targets = fit::site_poses(&m, &walk.qpos, &names).unwrap();
+    let fitter = fit::Fitter::new(
+        &m,
+        &w,
+        fit::FitOptions {
+            smoothness: 0.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut d = m.make_data();
+    // From the default pose every frame: results do not hinge on a warm start.
+    let mut worst = 0.0_f64;
+    for (k, t) in targets.iter().enumerate() {
+        let f = fitter
+            .fit_frame(&mut d, t, &[], m.qpos0(), None, k as f64)
+            .unwrap();
+        for j in &m.index().joints {
+            if j.kind.nq() == 1 {
+                worst = worst.max((f.qpos[j.qpos_adr] - walk.qpos[k][j.qpos_adr]).abs());
+            }
+        }
+    }
+    assert!(worst < 1e-6, "largest coordinate error {worst} rad");
+}
+
+#[test]
+fn the_2d_walk_keeps_sagittal_angles_and_limits_and_stays_on_the_ground() {
+    let (source, target) = (model("mm240-3d"), model("mm240-2d"));
+    let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    let r = retarget::walk_reference(&source, &target, &bin, 2, 100, &weights()).unwrap();
+    let walk = retarget::walk::periodic_walk(&source, &bin, 100).unwrap();
+    let a = Analysis::of(&r);
+    assert_eq!(a.joint_limit_violation_pct, 0.0);
+    // MuscleMimic's thresholds: 5 mm penetration, 2.5 cm floating.
+    assert!(
+        a.max_penetration_m < 0.005 && a.max_float_m < 0.025,
+        "{a:?}"
+    );
+    // Sagittal angles the 2D model can express stay within 1 degree of the source walk.
+    for (joint, tol_deg) in [
+        ("knee_angle_r", 1.0),
+        ("hip_flexion_r", 1.0),
+        ("ankle_angle_r", 1.0),
+        ("knee_angle_l", 1.0),
+    ] {
+        let (js, jt) = (
+            source.joint_id(joint).unwrap(),
+            target.joint_id(joint).unwrap(),
+        );
+        let (as_, at) = (
+            source.index().joints[js].qpos_adr,
+            target.index().joints[jt].qpos_adr,
+        );
+        let worst = (0..100)
+            .map(|k| (r.qpos[k][at] - walk.qpos[k][as_]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst.to_degrees() < tol_deg,
+            "{joint}: {} deg",
+            worst.to_degrees()
+        );
+    }
+    // Progression at the data's speed over the two cycles.
+    let x = target.index().joints[target.joint_id("pelvis_tx").unwrap()].qpos_adr;
+    let travelled = r.qpos[199][x] - r.qpos[0][x];
+    assert!(
+        (travelled - r.speed * 199.0 / r.fps).abs() < 0.05,
+        "{travelled}"
+    );
+}
+
+#[test]
+fn a_target_without_mimic_sites_is_refused_with_the_fix() {
+    let e = fit::Fitter::new(&model("myofullbody"), &weights(), Default::default())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("mjcf add-mimic-sites") && e.contains("pelvis_mimic"),
+        "{e}"
+    );
+}
