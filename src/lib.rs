@@ -5,6 +5,7 @@
 //! retarget -> muscle -> solve -> emg/score. [`provision`] and [`models`] bring in the pinned
 //! third-party inputs.
 
+pub mod benchmark;
 pub mod cli;
 pub mod emg;
 pub mod io;
@@ -15,3 +16,4 @@ pub mod provision;
 pub mod retarget;
 pub mod score;
 pub mod sim;
+pub mod solve;

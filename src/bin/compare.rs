@@ -4,8 +4,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
+use musclebench::benchmark::{self, Options};
+use musclebench::solve::Pipeline;
 use musclebench::{cli, score};
 
 /// Run the benchmark: retarget the data set's motion onto the models, solve for muscle
@@ -33,12 +35,22 @@ struct RunArgs {
     /// inverse (kinematic replay) or track (forward simulation).
     #[arg(long, default_value = "inverse")]
     mode: String,
-    /// Output folder.
-    #[arg(long, default_value = "results")]
-    out: String,
+    /// Output folder; refused if it exists unless --force. Default: results/DATASET, or the
+    /// first free results/DATASET-N.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Replace an existing --out folder.
+    #[arg(long)]
+    force: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Speed bins to run, comma-separated (default: all), e.g. "Free,Fast".
+    #[arg(long, value_delimiter = ',')]
+    bins: Option<Vec<String>>,
+    /// Gait cycles per speed bin (the first one only lets activation settle).
+    #[arg(long, default_value_t = 3)]
+    cycles: usize,
 }
 
 #[derive(Subcommand)]
@@ -81,10 +93,7 @@ fn main() -> ExitCode {
 
 fn run(args: Cli) -> Result<()> {
     match args.command {
-        None => {
-            let _ = args.run;
-            cli::not_built("compare", 7)
-        }
+        None => benchmark(args.run),
         Some(Command::Score {
             human,
             model,
@@ -113,4 +122,86 @@ fn run(args: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn benchmark(a: RunArgs) -> Result<()> {
+    if a.mode != "inverse" {
+        bail!(
+            "--mode {}: only `inverse` (kinematic replay) is built; `track` is tracked in issue #7",
+            a.mode
+        );
+    }
+    let pipelines = a
+        .pipelines
+        .iter()
+        .map(|p| match p.as_str() {
+            "rigid" => Ok(Pipeline::Rigid),
+            "elastic" => Ok(Pipeline::Elastic),
+            other => bail!("--pipelines: unknown pipeline `{other}` (rigid, elastic)"),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if a.cycles < 2 {
+        bail!(
+            "--cycles {}: need at least 2 (the first one lets activation settle)",
+            a.cycles
+        );
+    }
+    let out = match a.out {
+        Some(o) => o,
+        None => benchmark::fresh_folder(&PathBuf::from("results").join(&a.dataset)),
+    };
+    let options = Options {
+        dataset: a.dataset.clone(),
+        models: a.models.clone(),
+        pipelines,
+        cycles: a.cycles,
+        bins: a.bins.clone(),
+        out,
+        force: a.force,
+        ..Options::default()
+    };
+    if let Some(n) = a.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting up the worker threads")?;
+    }
+    let bins = options.bins.as_ref().map(|b| b.len()).unwrap_or(5);
+    let units = (options.models.len() * bins * (1 + options.pipelines.len())) as u64;
+    let bar = indicatif::ProgressBar::new(units).with_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {msg}").expect("template"),
+    );
+    let outcome = benchmark::run(&options, &|msg| {
+        bar.inc(1);
+        bar.set_message(msg.to_owned());
+    })?;
+    bar.finish_and_clear();
+    print!("{}", score::render::markdown(&outcome.table));
+    for w in &outcome.table.warnings {
+        eprintln!("warning: {w}");
+    }
+    eprintln!("\nsolver diagnostics (RMS over frames; reserves on joints, residuals on the root):");
+    for d in &outcome.diagnostics {
+        eprintln!(
+            "  {:9} {:7} {:9} reserve {:7.3} N m (max {:7.2}), root {:7.1}, GRF {:.2} BW, QP failures {}, {:.2} ms/frame",
+            d.model,
+            d.pipeline,
+            d.bin,
+            d.reserve_rms,
+            d.reserve_max,
+            d.root_residual_rms,
+            d.mean_vertical_grf_bw,
+            d.qp_failures,
+            d.solve_ms_per_frame
+        );
+    }
+    eprintln!("wall time:");
+    for (stage, s) in &outcome.stages {
+        eprintln!("  {stage:22} {s:6.1} s");
+    }
+    eprintln!("wrote:");
+    for f in &outcome.files {
+        eprintln!("  {}", f.display());
+    }
+    Ok(())
 }

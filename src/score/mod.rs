@@ -96,18 +96,31 @@ pub fn score_files(
             (true, None) => return Err(RunError::NeedsCycles(p.display().to_string())),
         });
     }
-    let t = table::score(&human, &models, &map)?;
-    let kin = figures::svg(&human, &models, &map, table::Kind::Joint);
-    let act = figures::svg(&human, &models, &map, table::Kind::Muscle);
+    write_report(&human, &models, &map, out, force, Vec::new())
+}
+
+/// Scores `models` against `human` and writes the report folder (results, tables, figures,
+/// report.html, plus `extra` files) as one unit.
+pub fn write_report(
+    human: &[crate::io::gaitdata::SpeedBin],
+    models: &[table::Rollout],
+    map: &map::ChannelMap,
+    out: &Path,
+    force: bool,
+    mut extra: Vec<(&'static str, Vec<u8>)>,
+) -> Result<(table::ScoreTable, Vec<PathBuf>), RunError> {
+    let t = table::score(human, models, map)?;
+    let kin = figures::svg(human, models, map, table::Kind::Joint);
+    let act = figures::svg(human, models, map, table::Kind::Muscle);
     let html = figures::report_html(&t, &render::markdown(&t), &kin, &act);
     let (kin_png, act_png) = (figures::png(&kin, 2.0)?, figures::png(&act, 2.0)?);
-    let extra = vec![
+    extra.extend([
         ("kinematics.svg", kin.into_bytes()),
         ("activations.svg", act.into_bytes()),
         ("kinematics.png", kin_png),
         ("activations.png", act_png),
         ("report.html", html.into_bytes()),
-    ];
+    ]);
     let files = render::write_outputs(out, &t, extra, force)?;
     Ok((t, files))
 }

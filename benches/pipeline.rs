@@ -1,0 +1,73 @@
+//! Throughput of the benchmark's stages (`cargo bench --bench pipeline`): retargeting ms per
+//! frame onto MM240-3D and MM240-2D, kinematic replay frames per second for the rigid and the
+//! elastic pipeline on MM240-2D on one core, and the speed-up of two threads over one on the
+//! whole solve stage (four independent solves), all in the same run on the Free bin.
+
+use std::time::Instant;
+
+use musclebench::retarget::{self, fit};
+use musclebench::solve::{self, InverseOptions, Pipeline};
+use musclebench::{benchmark, models, sim::Model};
+use rayon::prelude::*;
+
+fn model(name: &str) -> Model {
+    Model::from_file(models::resolve(name).unwrap()).unwrap()
+}
+
+fn main() {
+    let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    let source = model("mm240-3d");
+    let weights = fit::read_match(fit::DEFAULT_MATCH, "default").unwrap();
+    let mut refs = Vec::new();
+    for name in ["mm240-3d", "mm240-2d"] {
+        let target = model(name);
+        let t = Instant::now();
+        let r = retarget::walk_reference(&source, &target, &bin, 3, 100, &weights).unwrap();
+        println!(
+            "retarget onto {name}: {:.2} ms/frame fitting ({:.2} s for the stride, incl. smoothing)",
+            1e3 * r.fit_seconds_per_frame,
+            t.elapsed().as_secs_f64()
+        );
+        refs.push(r);
+    }
+    let r2d = &refs[1];
+    let options = InverseOptions::default();
+    let elastic = benchmark::elastic_muscles(&r2d.model).unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    for p in [Pipeline::Rigid, Pipeline::Elastic] {
+        let res = one.install(|| solve::inverse(r2d, p, Some(&elastic), &options).unwrap());
+        println!(
+            "inverse {:7} on mm240-2d, one core: {:7.0} frames/s ({} frames)",
+            p.name(),
+            res.activations.len() as f64 / res.seconds,
+            res.activations.len()
+        );
+    }
+    let jobs = [
+        Pipeline::Rigid,
+        Pipeline::Elastic,
+        Pipeline::Rigid,
+        Pipeline::Elastic,
+    ];
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let t = Instant::now();
+        pool.install(|| {
+            jobs.par_iter().for_each(|&p| {
+                solve::inverse(r2d, p, Some(&elastic), &options).unwrap();
+            })
+        });
+        t.elapsed().as_secs_f64()
+    };
+    let (t1, t2) = (run(1), run(2));
+    println!(
+        "solve stage, 4 solves: 1 thread {t1:.2} s, 2 threads {t2:.2} s: {:.2}x",
+        t1 / t2
+    );
+}

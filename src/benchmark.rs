@@ -1,0 +1,370 @@
+//! The end-to-end benchmark (`compare` with no subcommand): the data set's gait at each speed
+//! bin is retargeted onto each model (`retarget`), the activations that produce it are solved
+//! with each musculotendon model on the same kinematics, paths and moment arms (`solve`), and
+//! the results are scored against the data set's EMG and kinematics (`score`), as the benchmark
+//! paper's Table III and Figs. 3-4.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::io::gaitdata::SpeedBin;
+use crate::muscle::millard::Millard;
+use crate::muscle::sources::{self, LengthSource};
+use crate::retarget::{self, Reference, fit};
+use crate::score::{
+    self,
+    map::ChannelMap,
+    table::{Rollout, ScoreTable, Waveforms},
+};
+use crate::sim::Model;
+use crate::solve::{self, ElasticMuscles, InverseOptions, InverseResult, Pipeline};
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub dataset: String,
+    pub models: Vec<String>,
+    pub pipelines: Vec<Pipeline>,
+    /// Source model the data set's walk is posed on.
+    pub source: String,
+    pub cycles: usize,
+    pub frames_per_cycle: usize,
+    /// Speed bins to run (None: all of the data set's).
+    pub bins: Option<Vec<String>>,
+    pub out: PathBuf,
+    pub force: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            dataset: "schwartz2008".into(),
+            models: vec!["mm240-2d".into(), "mm240-3d".into()],
+            pipelines: vec![Pipeline::Rigid, Pipeline::Elastic],
+            source: "mm240-3d".into(),
+            cycles: 3,
+            frames_per_cycle: 100,
+            bins: None,
+            out: PathBuf::from("results/schwartz2008"),
+            force: false,
+        }
+    }
+}
+
+/// Errors of a benchmark run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchmarkError {
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Model(#[from] crate::models::ModelError),
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Retarget(#[from] retarget::RetargetError),
+    #[error(transparent)]
+    Solve(#[from] solve::SolveError),
+    #[error(transparent)]
+    Score(#[from] score::RunError),
+    #[error(transparent)]
+    Muscle(#[from] crate::muscle::MuscleError),
+}
+
+/// Per model, pipeline and bin: what the solve needed.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Diagnostics {
+    pub model: String,
+    pub pipeline: String,
+    pub bin: String,
+    pub frames: usize,
+    pub speed_m_per_s: f64,
+    pub stride_time_s: f64,
+    pub site_rmse_m: f64,
+    /// RMS and max over frames of the largest joint reserve (N m).
+    pub reserve_rms: f64,
+    pub reserve_max: f64,
+    /// RMS over frames of the root residual (largest component, N or N m).
+    pub root_residual_rms: f64,
+    /// Mean vertical ground reaction over body weight.
+    pub mean_vertical_grf_bw: f64,
+    pub qp_failures: usize,
+    pub frames_needing_reserves: usize,
+    /// Elastic equilibria evaluated with a rigid tendon because they had no solution.
+    pub equilibrium_fallbacks: usize,
+    pub solve_ms_per_frame: f64,
+    pub fit_ms_per_frame: f64,
+}
+
+/// The run's results.
+#[derive(Debug)]
+pub struct Outcome {
+    pub table: ScoreTable,
+    pub files: Vec<PathBuf>,
+    pub diagnostics: Vec<Diagnostics>,
+    /// Wall time per stage (s).
+    pub stages: Vec<(String, f64)>,
+}
+
+/// The label a model/pipeline pair has in the tables.
+pub fn label(model: &Model, pipeline: Pipeline) -> String {
+    let name = model.label().rsplit('/').next().unwrap_or_default();
+    let base = name
+        .split('-')
+        .take(2)
+        .collect::<Vec<_>>()
+        .join("-")
+        .to_uppercase();
+    format!("{base} {}", pipeline.name())
+}
+
+/// Millard muscles for the elastic pipeline: the rigid muscle's own force, optimal fiber and
+/// tendon slack lengths (from the MJCF), so the two pipelines differ in the tendon only.
+pub fn elastic_muscles(model: &Model) -> Result<ElasticMuscles, BenchmarkError> {
+    let map = sources::MuscleMap::builtin().map_err(|e| BenchmarkError::Invalid(e.to_string()))?;
+    let rows = sources::millard_params(model, &[], &[], &map, LengthSource::Mjcf);
+    Ok(ElasticMuscles(
+        rows.into_iter()
+            .map(|r| Millard::new(r.params))
+            .collect::<Result<_, _>>()?,
+    ))
+}
+
+/// Cycles 2.. of a solved reference as waveforms (the first cycle lets activation settle).
+fn waveforms(reference: &Reference, result: &InverseResult, map: &ChannelMap) -> Waveforms {
+    let m = reference.cycle_frames;
+    let cycles = reference.qpos.len() / m;
+    let pct: Vec<f64> = (0..=m).map(|k| 100.0 * k as f64 / m as f64).collect();
+    let frame = |c: usize, k: usize| {
+        let f = c * m + k;
+        if f < reference.qpos.len() {
+            f
+        } else {
+            c * m + k - m
+        }
+    };
+    let mut w = Waveforms {
+        pct_gait: pct,
+        ..Default::default()
+    };
+    let mut add = |name: &str, value: &dyn Fn(usize) -> f64| {
+        let per: Vec<Vec<f64>> = (1.min(cycles - 1)..cycles)
+            .map(|c| (0..=m).map(|k| value(frame(c, k))).collect())
+            .collect();
+        let mean: Vec<f64> = (0..=m)
+            .map(|k| per.iter().map(|p| p[k]).sum::<f64>() / per.len() as f64)
+            .collect();
+        w.series.insert(name.to_owned(), mean);
+        w.cycles.insert(name.to_owned(), per);
+    };
+    for (i, name) in result.muscles.iter().enumerate() {
+        add(name, &|f| result.activations[f][i]);
+    }
+    for j in map.joints.values() {
+        if let Some(id) = reference.model.index().joint(&j.coordinate) {
+            let adr = reference.model.index().joints[id].qpos_adr;
+            add(&j.coordinate, &|f| reference.qpos[f][adr]);
+        }
+    }
+    w
+}
+
+fn diagnostics(model: &str, bin: &str, reference: &Reference, r: &InverseResult) -> Diagnostics {
+    let n = r.residuals.len().max(1) as f64;
+    let per_frame = |root: bool| -> Vec<f64> {
+        r.residuals
+            .iter()
+            .map(|res| {
+                res.iter()
+                    .zip(&r.root_rows)
+                    .filter(|(_, x)| **x == root)
+                    .map(|(v, _)| v.abs())
+                    .fold(0.0, f64::max)
+            })
+            .collect()
+    };
+    let (joint, root) = (per_frame(false), per_frame(true));
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    let weight = reference.model.total_mass() * 9.81;
+    Diagnostics {
+        model: model.to_owned(),
+        pipeline: r.pipeline.name().to_owned(),
+        bin: bin.to_owned(),
+        frames: r.activations.len(),
+        speed_m_per_s: reference.speed,
+        stride_time_s: reference.stride_time,
+        site_rmse_m: reference.site_rmse.values().sum::<f64>()
+            / reference.site_rmse.len().max(1) as f64,
+        reserve_rms: rms(&joint),
+        reserve_max: joint.iter().copied().fold(0.0, f64::max),
+        root_residual_rms: rms(&root),
+        mean_vertical_grf_bw: r.vertical_grf.iter().sum::<f64>() / n / weight,
+        qp_failures: r.failures.len(),
+        equilibrium_fallbacks: r.equilibrium_fallbacks,
+        frames_needing_reserves: r.needs_reserves.len(),
+        solve_ms_per_frame: 1e3 * r.seconds / n,
+        fit_ms_per_frame: 1e3 * reference.fit_seconds_per_frame,
+    }
+}
+
+/// Runs the benchmark; `progress` is told each finished unit of work.
+pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcome, BenchmarkError> {
+    if options.out.exists() && !options.force {
+        return Err(BenchmarkError::Score(score::RunError::Io(
+            crate::io::IoError::Exists(options.out.clone()),
+        )));
+    }
+    let mut stages = Vec::new();
+    let t0 = Instant::now();
+    let human: Vec<SpeedBin> = match options.dataset.as_str() {
+        "schwartz2008" => crate::io::schwartz2008::load().map_err(|e| BenchmarkError::Invalid(e.to_string()))?.bins,
+        "falisse2019" => return Err(BenchmarkError::Invalid("falisse2019 records no walking speed or cadence, so it cannot be walked yet; use schwartz2008".into())),
+        other => return Err(BenchmarkError::Invalid(format!("unknown data set `{other}` (schwartz2008)"))),
+    };
+    let human: Vec<SpeedBin> = match &options.bins {
+        None => human,
+        Some(names) => {
+            for n in names {
+                if !human.iter().any(|b| &b.name == n) {
+                    let all: Vec<&str> = human.iter().map(|b| b.name.as_str()).collect();
+                    return Err(BenchmarkError::Invalid(format!(
+                        "{}: no speed bin `{n}` (bins: {})",
+                        options.dataset,
+                        all.join(", ")
+                    )));
+                }
+            }
+            human
+                .into_iter()
+                .filter(|b| names.contains(&b.name))
+                .collect()
+        }
+    };
+    let map = ChannelMap::builtin_for(&options.dataset).expect("built-in map");
+    let source = Model::from_file(crate::models::resolve(&options.source)?)?;
+    let mut models = Vec::new();
+    for name in &options.models {
+        models.push((
+            name.clone(),
+            Model::from_file(crate::models::resolve(name)?)?,
+        ));
+    }
+    let weights = fit::read_match(fit::DEFAULT_MATCH, "default match table")?;
+    stages.push((
+        "load data and models".to_owned(),
+        t0.elapsed().as_secs_f64(),
+    ));
+
+    let t1 = Instant::now();
+    let jobs: Vec<(usize, usize)> = (0..models.len())
+        .flat_map(|m| (0..human.len()).map(move |b| (m, b)))
+        .collect();
+    let references: Vec<Reference> = jobs
+        .par_iter()
+        .map(|&(m, b)| {
+            let r = retarget::walk_reference(
+                &source,
+                &models[m].1,
+                &human[b],
+                options.cycles,
+                options.frames_per_cycle,
+                &weights,
+            );
+            progress(&format!("retargeted {} {}", models[m].0, human[b].name));
+            r
+        })
+        .collect::<Result<_, _>>()?;
+    stages.push(("retarget".to_owned(), t1.elapsed().as_secs_f64()));
+
+    let t2 = Instant::now();
+    let elastic: Vec<Option<ElasticMuscles>> = models
+        .iter()
+        .map(|(_, m)| {
+            options
+                .pipelines
+                .contains(&Pipeline::Elastic)
+                .then(|| elastic_muscles(m))
+                .transpose()
+        })
+        .collect::<Result<_, _>>()?;
+    let solves: Vec<(usize, Pipeline)> = (0..jobs.len())
+        .flat_map(|j| options.pipelines.iter().map(move |&p| (j, p)))
+        .collect();
+    let inverse_options = InverseOptions::default();
+    let results: Vec<InverseResult> = solves
+        .par_iter()
+        .map(|&(j, p)| {
+            let m = jobs[j].0;
+            let r = solve::inverse(&references[j], p, elastic[m].as_ref(), &inverse_options);
+            progress(&format!(
+                "solved {} {} {}",
+                models[m].0,
+                p.name(),
+                human[jobs[j].1].name
+            ));
+            r
+        })
+        .collect::<Result<_, _>>()?;
+    stages.push(("solve (inverse)".to_owned(), t2.elapsed().as_secs_f64()));
+
+    let t3 = Instant::now();
+    let mut rollouts: BTreeMap<String, Rollout> = BTreeMap::new();
+    let mut order = Vec::new();
+    let mut diags = Vec::new();
+    for (&(j, p), result) in solves.iter().zip(&results) {
+        let (m, b) = jobs[j];
+        let l = label(&models[m].1, p);
+        if !rollouts.contains_key(&l) {
+            order.push(l.clone());
+        }
+        let entry = rollouts.entry(l.clone()).or_insert_with(|| Rollout {
+            label: l.clone(),
+            bins: BTreeMap::new(),
+        });
+        entry.bins.insert(
+            human[b].name.clone(),
+            waveforms(&references[j], result, &map),
+        );
+        diags.push(diagnostics(
+            &models[m].0,
+            &human[b].name,
+            &references[j],
+            result,
+        ));
+    }
+    let rollouts: Vec<Rollout> = order
+        .iter()
+        .map(|l| rollouts.remove(l).expect("inserted"))
+        .collect();
+    let diag_json = serde_json::to_string_pretty(&diags)
+        .expect("serialisable")
+        .into_bytes();
+    let (table, files) = score::write_report(
+        &human,
+        &rollouts,
+        &map,
+        &options.out,
+        options.force,
+        vec![("diagnostics.json", diag_json)],
+    )?;
+    stages.push(("score and write".to_owned(), t3.elapsed().as_secs_f64()));
+    Ok(Outcome {
+        table,
+        files,
+        diagnostics: diags,
+        stages,
+    })
+}
+
+/// `base`, or `base-2`, `base-3`, ... : the first that does not exist yet.
+pub fn fresh_folder(base: &Path) -> PathBuf {
+    if !base.exists() {
+        return base.to_path_buf();
+    }
+    (2..)
+        .map(|i| PathBuf::from(format!("{}-{i}", base.display())))
+        .find(|p| !p.exists())
+        .expect("some free name")
+}

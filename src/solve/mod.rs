@@ -1,0 +1,30 @@
+//! Muscle redundancy: the activations that produce a reference motion.
+//!
+//! `inverse` (kinematic replay): per frame, inverse dynamics without constraint forces
+//! (`mj_rne` with armature and passive forces), projected on the independent coordinates
+//! (T' tau, which removes the workless knee-coupling forces); then a convex QP ([`qp`]) over
+//! the muscles' activations and the ground reaction at the feet's contact points:
+//!
+//!   min sum a_m^2 + w ||T' (sum_m L_q,m' f_m(a_m) + sum_c J_c' F_c) - T' tau||^2,
+//!   0 <= a <= 1 within what activation dynamics reach from the previous frame, F_z >= 0,
+//!
+//! where the residual on joint rows is the reserve torque and on root rows the residual force.
+//! Each muscle's force is affine in activation: exactly for MuJoCo's rigid muscle
+//! (f = gain a + bias), and linearised for the elastic Millard muscle around its equilibrium
+//! fiber state at the previous activation (then re-linearised at the solution).
+
+pub mod inverse;
+pub mod qp;
+
+pub use inverse::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, inverse};
+
+/// Errors of the solvers.
+#[derive(Debug, thiserror::Error)]
+pub enum SolveError {
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Muscle(#[from] crate::muscle::MuscleError),
+    #[error("{0}")]
+    Invalid(String),
+}

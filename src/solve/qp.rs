@@ -1,0 +1,242 @@
+//! Box-constrained convex least squares, the muscle-redundancy QP:
+//!
+//!   minimise  sum_i d_i (x_i - xbar_i)^2 + sum_j w_j (B x - c)_j^2   subject to  l <= x <= u,
+//!
+//! with few rows (the model's independent DoFs) and many columns (muscles, contact forces).
+//! A primal active-set method; each solve on the free set uses the Woodbury identity, so it
+//! costs O(k^2 n) for k rows and n columns instead of O(n^3).
+
+use nalgebra::{DMatrix, DVector};
+
+/// The problem. `b` is k x n; `d` > 0.
+#[derive(Debug, Clone)]
+pub struct BoxQp {
+    pub b: DMatrix<f64>,
+    pub c: DVector<f64>,
+    pub w: DVector<f64>,
+    pub d: DVector<f64>,
+    pub xbar: DVector<f64>,
+    pub lower: DVector<f64>,
+    pub upper: DVector<f64>,
+}
+
+/// A solution and how it was reached.
+#[derive(Debug, Clone)]
+pub struct QpSolution {
+    pub x: DVector<f64>,
+    /// c - B x: what the columns could not supply (reserves and residuals).
+    pub residual: DVector<f64>,
+    pub iterations: usize,
+    pub converged: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Bound {
+    Free,
+    Lower,
+    Upper,
+}
+
+impl BoxQp {
+    /// Minimiser over the free set with the others at their bounds.
+    fn solve_free(&self, state: &[Bound], x: &mut DVector<f64>) {
+        let (k, n) = self.b.shape();
+        for i in 0..n {
+            match state[i] {
+                Bound::Lower => x[i] = self.lower[i],
+                Bound::Upper => x[i] = self.upper[i],
+                Bound::Free => {}
+            }
+        }
+        let free: Vec<usize> = (0..n).filter(|&i| state[i] == Bound::Free).collect();
+        // c' = c - B_A x_A
+        let mut cp = self.c.clone();
+        for i in (0..n).filter(|&i| state[i] != Bound::Free) {
+            if x[i] != 0.0 {
+                cp.axpy(-x[i], &self.b.column(i), 1.0);
+            }
+        }
+        // Optimality: D (x - xbar) = B' lambda with lambda = W (c' - B x), so
+        // (W^-1 + B_F D_F^-1 B_F') lambda = c' - B_F xbar_F and x_F = xbar_F + D_F^-1 B_F' lambda.
+        // (Solving for x directly through Woodbury cancels large terms and loses digits.)
+        let mut s = DMatrix::from_diagonal(&self.w.map(|w| 1.0 / w));
+        let mut rhs = cp;
+        for &i in &free {
+            let col = self.b.column(i);
+            s.ger(1.0 / self.d[i], &col, &col, 1.0);
+            rhs.axpy(-self.xbar[i], &col, 1.0);
+        }
+        // S is symmetric positive definite; should rounding break Cholesky, LU takes over.
+        let lambda = match s.clone().cholesky() {
+            Some(ch) => ch.solve(&rhs),
+            None => s.lu().solve(&rhs).unwrap_or_else(|| DVector::zeros(k)),
+        };
+        for &i in &free {
+            x[i] = self.xbar[i] + self.b.column(i).dot(&lambda) / self.d[i];
+        }
+    }
+
+    /// Gradient of the objective (halved).
+    fn gradient(&self, x: &DVector<f64>) -> DVector<f64> {
+        let r = (&self.b * x - &self.c).component_mul(&self.w);
+        (x - &self.xbar).component_mul(&self.d) + self.b.transpose() * r
+    }
+
+    /// Solves from a warm start (`None`: all variables free, starting at the clamped zero).
+    /// The textbook primal active-set method: steps towards the free-set minimiser stop at the
+    /// first bound they meet (which joins the active set); at a free-set minimum the bound
+    /// variable with the most wrong-signed multiplier is released. It ends in finitely many
+    /// steps on a strictly convex problem.
+    pub fn solve(&self, warm: Option<&[bool]>) -> QpSolution {
+        let n = self.b.ncols();
+        let mut state: Vec<Bound> = (0..n)
+            .map(|i| match warm {
+                Some(w) if w[i] => Bound::Lower,
+                _ => Bound::Free,
+            })
+            .collect();
+        let mut x = DVector::from_iterator(
+            n,
+            (0..n).map(|i| match state[i] {
+                Bound::Lower => self.lower[i],
+                _ => 0.0_f64.clamp(self.lower[i], self.upper[i]),
+            }),
+        );
+        let mut target = x.clone();
+        // Variables released and at once blocked again without progress (degenerate steps)
+        // are not released again until the iterate moves: no cycling.
+        let mut tabu = vec![false; n];
+        let mut converged = false;
+        let mut iterations = 0;
+        for it in 0..(4 * n + 50) {
+            iterations = it + 1;
+            target.copy_from(&x);
+            self.solve_free(&state, &mut target);
+            // Longest feasible step towards the free-set minimiser.
+            let (mut alpha, mut blocking) = (1.0_f64, None);
+            for i in (0..n).filter(|&i| state[i] == Bound::Free) {
+                let dx = target[i] - x[i];
+                let room = if dx < 0.0 {
+                    (self.lower[i] - x[i]) / dx
+                } else if dx > 0.0 {
+                    (self.upper[i] - x[i]) / dx
+                } else {
+                    f64::INFINITY
+                };
+                if room < alpha {
+                    alpha = room.max(0.0);
+                    blocking = Some((i, dx < 0.0));
+                }
+            }
+            for i in (0..n).filter(|&i| state[i] == Bound::Free) {
+                x[i] += alpha * (target[i] - x[i]);
+            }
+            if alpha > 1e-14 {
+                tabu.iter_mut().for_each(|t| *t = false);
+            }
+            if let Some((i, low)) = blocking {
+                if alpha <= 1e-14 {
+                    tabu[i] = true;
+                }
+                state[i] = if low { Bound::Lower } else { Bound::Upper };
+                x[i] = if low { self.lower[i] } else { self.upper[i] };
+                continue;
+            }
+            let g = self.gradient(&x);
+            let scale = 1e-7 * (1.0 + g.amax());
+            if std::env::var("QPDEBUG").is_ok() && it % 50 == 0 {
+                let nfree = state.iter().filter(|s| **s == Bound::Free).count();
+                let gf = (0..n)
+                    .filter(|&i| state[i] == Bound::Free)
+                    .map(|i| g[i].abs())
+                    .fold(0.0, f64::max);
+                eprintln!(
+                    "it {it} free {nfree} |g_free| {gf:.3e} amax {:.3e} alpha {alpha:.3e}",
+                    g.amax()
+                );
+            }
+            let worst = (0..n)
+                .filter(|&i| !tabu[i])
+                .filter_map(|i| match state[i] {
+                    Bound::Lower if g[i] < -scale => Some((i, -g[i])),
+                    Bound::Upper if g[i] > scale => Some((i, g[i])),
+                    _ => None,
+                })
+                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)));
+            match worst {
+                Some((i, _)) => state[i] = Bound::Free,
+                None => {
+                    converged = true;
+                    break;
+                }
+            }
+        }
+        let residual = &self.c - &self.b * &x;
+        QpSolution {
+            x,
+            residual,
+            iterations,
+            converged,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dense_objective(q: &BoxQp, x: &DVector<f64>) -> f64 {
+        let r = &q.b * x - &q.c;
+        (x - &q.xbar).component_mul(&(x - &q.xbar)).dot(&q.d) + r.component_mul(&r).dot(&q.w)
+    }
+
+    #[test]
+    fn unconstrained_solution_matches_the_normal_equations() {
+        // Two rows, three columns, loose bounds: x = (D + B'WB)^-1 (D xbar + B'W c).
+        let b = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 0.5, -1.0, 0.3, 1.0]);
+        let q = BoxQp {
+            b: b.clone(),
+            c: DVector::from_vec(vec![0.7, -0.2]),
+            w: DVector::from_vec(vec![3.0, 5.0]),
+            d: DVector::from_vec(vec![1.0, 2.0, 0.5]),
+            xbar: DVector::from_vec(vec![0.1, 0.0, -0.1]),
+            lower: DVector::from_element(3, -10.0),
+            upper: DVector::from_element(3, 10.0),
+        };
+        let w = DMatrix::from_diagonal(&q.w);
+        let h = DMatrix::from_diagonal(&q.d) + b.transpose() * &w * &b;
+        let rhs = q.d.component_mul(&q.xbar) + b.transpose() * &w * &q.c;
+        let want = h.cholesky().unwrap().solve(&rhs);
+        let got = q.solve(None);
+        assert!(got.converged);
+        assert!((got.x - want).norm() < 1e-12);
+    }
+
+    #[test]
+    fn active_bounds_satisfy_kkt_and_beat_every_feasible_perturbation() {
+        let b = DMatrix::from_row_slice(2, 4, &[1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 0.5, 0.0]);
+        let q = BoxQp {
+            b,
+            c: DVector::from_vec(vec![3.5, -1.0]),
+            w: DVector::from_vec(vec![1e4, 1e4]),
+            d: DVector::from_element(4, 1.0),
+            xbar: DVector::zeros(4),
+            lower: DVector::zeros(4),
+            upper: DVector::from_element(4, 1.0),
+        };
+        let s = q.solve(None);
+        assert!(s.converged);
+        let f0 = dense_objective(&q, &s.x);
+        for i in 0..4 {
+            for delta in [-1e-4, 1e-4] {
+                let mut x = s.x.clone();
+                x[i] = (x[i] + delta).clamp(0.0, 1.0);
+                assert!(
+                    dense_objective(&q, &x) >= f0 - 1e-12,
+                    "moving x{i} by {delta} improves"
+                );
+            }
+        }
+        assert!(s.x.iter().any(|&v| v == 1.0), "{}", s.x);
+    }
+}
