@@ -144,17 +144,6 @@ impl BoxQp {
             }
             let g = self.gradient(&x);
             let scale = 1e-7 * (1.0 + g.amax());
-            if std::env::var("QPDEBUG").is_ok() && it % 50 == 0 {
-                let nfree = state.iter().filter(|s| **s == Bound::Free).count();
-                let gf = (0..n)
-                    .filter(|&i| state[i] == Bound::Free)
-                    .map(|i| g[i].abs())
-                    .fold(0.0, f64::max);
-                eprintln!(
-                    "it {it} free {nfree} |g_free| {gf:.3e} amax {:.3e} alpha {alpha:.3e}",
-                    g.amax()
-                );
-            }
             let worst = (0..n)
                 .filter(|&i| !tabu[i])
                 .filter_map(|i| match state[i] {
