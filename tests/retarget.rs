@@ -101,3 +101,60 @@ fn a_target_without_mimic_sites_is_refused_with_the_fix() {
         "{e}"
     );
 }
+
+#[test]
+fn the_trajectory_npz_round_trips_through_the_projects_reader() {
+    use musclebench::io::npz::{self, NpyData};
+    let (source, target) = (model("mm240-3d"), model("mm240-2d"));
+    let bin = retarget::dataset_bin("schwartz2008:Slow").unwrap();
+    let r = retarget::walk_reference(&source, &target, &bin, 1, 40, &weights()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ref.npz");
+    retarget::npz::write_npz(&r, &path, false).unwrap();
+    let a = npz::read(&path).unwrap();
+    for key in [
+        "qpos",
+        "qvel",
+        "xpos",
+        "xquat",
+        "cvel",
+        "subtree_com",
+        "site_xpos",
+        "site_xmat",
+        "split_points",
+        "joint_names",
+        "frequency",
+        "jnt_type",
+        "njnt",
+    ] {
+        assert!(a.contains_key(key), "{key}");
+    }
+    assert_eq!(a["qpos"].shape, [40, target.nq()]);
+    assert_eq!(a["site_xmat"].shape, [40, target.nsite(), 9]);
+    let NpyData::F32(q) = &a["qpos"].data else {
+        panic!("qpos is float32")
+    };
+    for (k, frame) in r.qpos.iter().enumerate() {
+        for (i, v) in frame.iter().enumerate() {
+            assert_eq!(q[k * target.nq() + i], *v as f32);
+        }
+    }
+    let NpyData::Str(names) = &a["joint_names"].data else {
+        panic!("names")
+    };
+    assert_eq!(names[..3], ["pelvis_tx", "pelvis_ty", "pelvis_tilt"]);
+    // World positions replayed by libmujoco: the pelvis site at frame 0.
+    let NpyData::F32(s) = &a["site_xpos"].data else {
+        panic!("site_xpos")
+    };
+    let mut d = target.make_data();
+    d.set_kinematics(&r.qpos[0], &r.qvel[0]).unwrap();
+    let site = target.site_id("pelvis_mimic").unwrap();
+    for c in 0..3 {
+        assert_eq!(s[3 * site + c], d.site_pos(site)[c] as f32);
+    }
+    assert!(
+        retarget::npz::write_npz(&r, &path, false).is_err(),
+        "an existing file is kept"
+    );
+}

@@ -19,7 +19,7 @@ struct Cli {
     /// Target model (file or provisioned name: mm240-2d, mm240-3d, myofullbody).
     #[arg(long)]
     target: String,
-    /// Output: fitted coordinates as an OpenSim .mot (the MuscleMimic .npz is not built yet).
+    /// Output: a MuscleMimic / LocoMuJoCo trajectory (.npz) or the coordinates as an OpenSim .mot.
     #[arg(long)]
     out: PathBuf,
     /// Source model the motion is posed on.
@@ -48,9 +48,10 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Cli) -> Result<()> {
-    if args.out.extension().is_some_and(|e| e == "npz") {
+    let npz = args.out.extension().is_some_and(|e| e == "npz");
+    if !npz && args.out.extension().is_none_or(|e| e != "mot") {
         bail!(
-            "{}: the MuscleMimic .npz writer is not built yet (tracked in issue #6); write a .mot",
+            "{}: --out must end in .npz (MuscleMimic trajectory) or .mot (OpenSim coordinates)",
             args.out.display()
         );
     }
@@ -77,7 +78,11 @@ fn run(args: Cli) -> Result<()> {
     let reference =
         retarget::walk_reference(&source, &target, &bin, args.cycles, args.frames, &weights)?;
     bar.finish_and_clear();
-    retarget::write_mot(&reference, &args.out, args.force)?;
+    if npz {
+        retarget::npz::write_npz(&reference, &args.out, args.force)?;
+    } else {
+        retarget::write_mot(&reference, &args.out, args.force)?;
+    }
     let analysis = Analysis::of(&reference);
     if let Some(p) = &args.report {
         let json = serde_json::to_string_pretty(&analysis).context("serialising the analysis")?;

@@ -6,6 +6,7 @@ pub mod csv;
 pub mod falisse2019;
 pub mod gaitdata;
 pub mod hfd;
+pub mod npz;
 pub mod schwartz2008;
 
 use std::path::{Path, PathBuf};

@@ -7,10 +7,12 @@
 //! is made periodic and smooth (12 Fourier harmonics per independent coordinate), put on the
 //! ground ([`ground`]: the lowest foot point at z = 0), repeated over cycles with the pelvis
 //! progressing at the walking speed, and differentiated on MuJoCo's configuration manifold
-//! (`mj_differentiatePos`) for qvel and qacc.
+//! (`mj_differentiatePos`) for qvel and qacc. Written as an OpenSim `.mot` ([`write_mot`]) or a
+//! MuscleMimic trajectory `.npz` ([`npz::write_npz`]).
 
 pub mod fit;
 pub mod ground;
+pub mod npz;
 pub mod walk;
 
 use std::collections::BTreeMap;

@@ -171,6 +171,10 @@ impl Data {
     pub fn body_quat(&self, b: usize) -> [f64; 4] {
         self.raw.xquat()[b]
     }
+    /// Spatial velocity of body `b` at its subtree's centre of mass (`cvel`: rotation first).
+    pub fn body_cvel(&self, b: usize) -> [f64; 6] {
+        self.raw.cvel()[b]
+    }
     /// Centre of mass of the subtree rooted at body `b` (body 0: the whole model).
     pub fn subtree_com(&self, b: usize) -> [f64; 3] {
         self.raw.subtree_com()[b]

@@ -55,7 +55,39 @@ pub enum GeomShape {
     Other,
 }
 
+/// The model arrays a MuscleMimic / LocoMuJoCo trajectory carries (`TrajectoryModel`).
+#[derive(Debug, Clone)]
+pub struct TrajectoryArrays {
+    pub body_rootid: Vec<i32>,
+    pub body_weldid: Vec<i32>,
+    pub body_mocapid: Vec<i32>,
+    pub body_pos: Vec<[f64; 3]>,
+    pub body_quat: Vec<[f64; 4]>,
+    pub body_ipos: Vec<[f64; 3]>,
+    pub body_iquat: Vec<[f64; 4]>,
+    pub site_bodyid: Vec<i32>,
+    pub site_pos: Vec<[f64; 3]>,
+    pub site_quat: Vec<[f64; 4]>,
+}
+
 impl Model {
+    /// The arrays of [`TrajectoryArrays`], as MuJoCo compiled them.
+    pub fn trajectory_arrays(&self) -> TrajectoryArrays {
+        let m = &**self.raw();
+        TrajectoryArrays {
+            body_rootid: m.body_rootid().to_vec(),
+            body_weldid: m.body_weldid().to_vec(),
+            body_mocapid: m.body_mocapid().to_vec(),
+            body_pos: m.body_pos().to_vec(),
+            body_quat: m.body_quat().to_vec(),
+            body_ipos: m.body_ipos().to_vec(),
+            body_iquat: m.body_iquat().to_vec(),
+            site_bodyid: m.site_bodyid().to_vec(),
+            site_pos: m.site_pos().to_vec(),
+            site_quat: m.site_quat().to_vec(),
+        }
+    }
+
     /// Geoms attached to body `b` with their shapes.
     pub fn body_geoms(&self, b: usize) -> Vec<(usize, GeomShape)> {
         let m = &**self.raw();

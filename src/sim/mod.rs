@@ -32,7 +32,7 @@ mod index;
 mod model;
 
 pub use data::Data;
-pub use geometry::{BodyFrame, GeomShape, JointCoupling};
+pub use geometry::{BodyFrame, GeomShape, JointCoupling, TrajectoryArrays};
 pub use index::{ActuatorInfo, BodyInfo, Index, JointInfo, JointKind, SiteInfo, TendonInfo};
 pub use model::{EqualityInfo, Model, MuscleParams};
 
