@@ -10,8 +10,10 @@
 //!
 //! where the residual on joint rows is the reserve torque and on root rows the residual force.
 //! Each muscle's force is affine in activation: exactly for MuJoCo's rigid muscle
-//! (f = gain a + bias), and linearised for the elastic Millard muscle around its equilibrium
-//! fiber state at the previous activation (then re-linearised at the solution).
+//! (f = gain a + bias); for the elastic Millard muscle, the tendon force at a frame is a secant
+//! in the activation held over the frame before, from integrating the fiber state over that
+//! frame (error-controlled), re-linearised once at the solution; the chosen activation then
+//! advances the state. See docs/method.md.
 
 pub mod inverse;
 pub mod qp;
