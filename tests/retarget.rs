@@ -158,3 +158,58 @@ fn the_trajectory_npz_round_trips_through_the_projects_reader() {
         "an existing file is kept"
     );
 }
+
+#[test]
+fn real_ik_data_3d_to_2d_keeps_the_sagittal_angles_within_a_degree() {
+    use musclebench::retarget::{recorded, source};
+    let path = "../shared/data/opensim-models/Gait10dof18musc/subject01_walk_IK.mot";
+    let storage = opensim_convert::Storage::read(path).unwrap();
+    let (src, target) = (model("mm240-3d"), model("mm240-2d"));
+    let map = source::read_map(source::OPENSIM_COORDINATES, "built-in").unwrap();
+    let (fps, poses) = source::mot_poses(&src, &storage, path, &map, false).unwrap();
+    assert!((fps - 60.0).abs() < 1e-6, "{fps}");
+    let r = recorded::recorded_reference(&src, &target, &poses, fps, &weights()).unwrap();
+    assert_eq!(
+        r.qpos.len(),
+        storage.len() - 2,
+        "first and last frame dropped"
+    );
+    assert_eq!(Analysis::of(&r).joint_limit_violation_pct, 0.0);
+    // The file's own columns (degrees; gait10dof18musc's knee is negative in flexion), where
+    // the models' ranges can express them (MM240's knee stops at full extension).
+    for (coord, column, sign) in [
+        ("hip_flexion_r", "hip_flexion_r", 1.0),
+        ("knee_angle_r", "knee_angle_r", -1.0),
+        ("ankle_angle_r", "ankle_angle_r", 1.0),
+        ("hip_flexion_l", "hip_flexion_l", 1.0),
+        ("knee_angle_l", "knee_angle_l", -1.0),
+        ("ankle_angle_l", "ankle_angle_l", 1.0),
+    ] {
+        let j = &target.index().joints[target.joint_id(coord).unwrap()];
+        let [lo, hi] = j.range.unwrap();
+        let file = storage.column(column).unwrap();
+        let mut worst = (0.0_f64, 0.0);
+        for k in 0..r.qpos.len() {
+            let want = sign * file[k + 1];
+            if (lo.to_degrees() + 1.0..=hi.to_degrees() - 1.0).contains(&want) {
+                let e = (r.qpos[k][j.qpos_adr].to_degrees() - want).abs();
+                if e > worst.0 {
+                    worst = (e, storage.time[k + 1]);
+                }
+            }
+        }
+        assert!(
+            worst.0 < 1.0,
+            "{coord}: {} deg from the file at t = {} s",
+            worst.0,
+            worst.1
+        );
+    }
+    // A column the source has no coordinate for is named.
+    let mut bad = storage.clone();
+    bad.labels[1] = "lumbar_bending".into();
+    let e = source::mot_poses(&src, &bad, "bad.mot", &map, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("lumbar_bending") && e.contains("bad.mot"), "{e}");
+}

@@ -13,9 +13,16 @@ use std::process::ExitCode;
 #[derive(Parser)]
 #[command(name = "retarget", version)]
 struct Cli {
-    /// Data set and speed bin, e.g. `schwartz2008:Free`.
+    /// An OpenSim IK .mot/.sto, or a data set and speed bin, e.g. `schwartz2008:Free`.
     #[arg(long)]
     motion: String,
+    /// For .mot motion: coordinate map TOML ([coordinates] name = { from, sign }); default: the
+    /// gait2392 family's (knee sign, lumbar_extension).
+    #[arg(long)]
+    coordinates: Option<PathBuf>,
+    /// For .mot motion: skip columns the source model has no coordinate for.
+    #[arg(long)]
+    ignore_missing: bool,
     /// Target model (file or provisioned name: mm240-2d, mm240-3d, myofullbody).
     #[arg(long)]
     target: String,
@@ -63,20 +70,41 @@ fn run(args: Cli) -> Result<()> {
             );
         }
     }
-    let bin = retarget::dataset_bin(&args.motion)?;
     let source = Model::from_file(models::resolve(&args.source)?)?;
     let target = Model::from_file(models::resolve(&args.target)?)?;
     let weights = match &args.sites {
         Some(p) => fit::read_match_file(p)?,
         None => fit::read_match(fit::DEFAULT_MATCH, "default match table")?,
     };
-    let bar = indicatif::ProgressBar::new_spinner().with_message(format!(
-        "fitting {} ({}) onto {}",
-        args.motion, bin.name, args.target
-    ));
+    let bar = indicatif::ProgressBar::new_spinner()
+        .with_message(format!("fitting {} onto {}", args.motion, args.target));
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let reference =
-        retarget::walk_reference(&source, &target, &bin, args.cycles, args.frames, &weights)?;
+    let recorded = [".mot", ".sto"].iter().any(|e| args.motion.ends_with(e));
+    let reference = if recorded {
+        let storage = opensim_convert::Storage::read(&args.motion)?;
+        let map = match &args.coordinates {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
+                retarget::source::read_map(&text, &p.display().to_string())?
+            }
+            None => retarget::source::read_map(
+                retarget::source::OPENSIM_COORDINATES,
+                "built-in OpenSim map",
+            )?,
+        };
+        let (fps, poses) = retarget::source::mot_poses(
+            &source,
+            &storage,
+            &args.motion,
+            &map,
+            args.ignore_missing,
+        )?;
+        retarget::recorded::recorded_reference(&source, &target, &poses, fps, &weights)?
+    } else {
+        let bin = retarget::dataset_bin(&args.motion)?;
+        retarget::walk_reference(&source, &target, &bin, args.cycles, args.frames, &weights)?
+    };
     bar.finish_and_clear();
     if npz {
         retarget::npz::write_npz(&reference, &args.out, args.force)?;
@@ -88,12 +116,18 @@ fn run(args: Cli) -> Result<()> {
         let json = serde_json::to_string_pretty(&analysis).context("serialising the analysis")?;
         musclebench::io::write_atomic(p, json.as_bytes(), args.force)?;
     }
+    let timing = if recorded {
+        format!("{:.2} s", analysis.frames as f64 / analysis.fps)
+    } else {
+        format!(
+            "{:.2} m/s, stride {:.3} s",
+            analysis.speed_m_per_s, analysis.stride_time_s
+        )
+    };
     println!(
-        "{} frames at {:.1} Hz ({:.2} m/s, stride {:.3} s); site RMSE {:.1} mm; {:.2} ms/frame to fit",
+        "{} frames at {:.1} Hz ({timing}); site RMSE {:.1} mm; {:.2} ms/frame to fit",
         analysis.frames,
         analysis.fps,
-        analysis.speed_m_per_s,
-        analysis.stride_time_s,
         1e3 * analysis.mean_site_position_rmse,
         analysis.fit_ms_per_frame
     );

@@ -3,7 +3,8 @@
 //! GMR-style (General Motion Retargeting, as MuscleMimic's GMR-Fit uses it) but exact: the
 //! target follows the source's mimic-site poses by damped least squares on MuJoCo's site
 //! Jacobians ([`fit`]), with joint limits and knee couplings held, not penalised. Sources:
-//! gait-cycle-normalised joint angles turned into a periodic walk ([`walk`]). The fitted stride
+//! gait-cycle-normalised joint angles turned into a periodic walk ([`walk`]), and recorded
+//! OpenSim IK `.mot` files ([`source`], fitted by [`recorded`]). The fitted stride
 //! is made periodic and smooth (12 Fourier harmonics per independent coordinate), put on the
 //! ground ([`ground`]: the lowest foot point at z = 0), repeated over cycles with the pelvis
 //! progressing at the walking speed, and differentiated on MuJoCo's configuration manifold
@@ -13,6 +14,8 @@
 pub mod fit;
 pub mod ground;
 pub mod npz;
+pub mod recorded;
+pub mod source;
 pub mod walk;
 
 use std::collections::BTreeMap;
@@ -56,7 +59,7 @@ pub struct Reference {
     /// Walking speed (m/s) and stride time (s).
     pub speed: f64,
     pub stride_time: f64,
-    /// Position RMSE per site over the stride (m), target against source.
+    /// Position RMSE per site (m), target against source, before the ground shift.
     pub site_rmse: BTreeMap<String, f64>,
     /// Largest penetration and float of the lowest foot point after smoothing (m).
     pub ground_error: (f64, f64),
@@ -65,7 +68,7 @@ pub struct Reference {
 }
 
 /// The root coordinate that carries forward progression, and its sign along the forward axis.
-fn progression(model: &Model) -> Result<(usize, f64, usize), RetargetError> {
+pub(crate) fn progression(model: &Model) -> Result<(usize, f64, usize), RetargetError> {
     let idx = model.index();
     if let Some(j) = idx
         .joint("root")
@@ -114,44 +117,7 @@ pub fn walk_reference(
     weights: &BTreeMap<String, Weights>,
 ) -> Result<Reference, RetargetError> {
     let walk = walk::periodic_walk(source, bin, cycle_frames)?;
-    let names: Vec<String> = weights.keys().cloned().collect();
-    let missing: Vec<&str> = names
-        .iter()
-        .filter(|s| source.index().site(s).is_none())
-        .map(String::as_str)
-        .collect();
-    if !missing.is_empty() {
-        return Err(RetargetError::MissingSites {
-            model: source.label().to_owned(),
-            sites: missing.join(", "),
-        });
-    }
-    let targets = site_poses(source, &walk.qpos, &names)?;
-    let mut fitter = Fitter::new(target, weights, FitOptions::default())?;
-    // Coordinates the source and target share (same name, hinge or slide) are kept.
-    let shared: Vec<String> = target
-        .index()
-        .joints
-        .iter()
-        .filter(|j| {
-            j.kind.nq() == 1
-                && source
-                    .index()
-                    .joint(&j.name)
-                    .is_some_and(|s| source.index().joints[s].kind == j.kind)
-        })
-        .map(|j| j.name.clone())
-        .collect();
-    let shared = fitter.with_coordinates(&shared, fit::COORDINATE_WEIGHT);
-    let shared_adr: Vec<usize> = shared
-        .iter()
-        .map(|n| source.index().joints[source.index().joint(n).expect("shared")].qpos_adr)
-        .collect();
-    let coords: Vec<Vec<f64>> = walk
-        .qpos
-        .iter()
-        .map(|q| shared_adr.iter().map(|&a| q[a]).collect())
-        .collect();
+    let (fitter, names, targets, coords) = prepare_fit(source, target, &walk.qpos, weights)?;
     let h = walk.stride_time / cycle_frames as f64;
 
     // Fit the stride twice round, so the first frame is warm-started like every other.
@@ -178,101 +144,36 @@ pub fn walk_reference(
 
     // Smooth the independent coordinates, then re-derive the coupled ones.
     let (fwd, _, up) = progression(target)?;
-    let coupled: std::collections::BTreeSet<usize> = target
-        .joint_couplings()
-        .iter()
-        .map(|c| target.index().joints[c.dependent].qpos_adr)
-        .collect();
-    let nq = target.nq();
     let mut stride = fitted.clone();
-    for i in (0..nq).filter(|i| !coupled.contains(i)) {
+    for i in independent_qpos(target) {
         let s = smooth(&fitted.iter().map(|q| q[i]).collect::<Vec<_>>());
         for (q, v) in stride.iter_mut().zip(s) {
             q[i] = v;
         }
     }
-    if let Some(j) = target
-        .index()
-        .joint("root")
-        .filter(|&j| target.index().joints[j].kind == JointKind::Free)
-    {
-        let a = target.index().joints[j].qpos_adr + 3;
-        for q in stride.iter_mut() {
-            let n = (q[a..a + 4].iter().map(|x| x * x).sum::<f64>()).sqrt();
-            q[a..a + 4].iter_mut().for_each(|x| *x /= n);
-        }
-    }
-    // Smoothing may overshoot a limit where the fit sat on it: back inside, then couplings.
-    let limited: Vec<(usize, [f64; 2])> = target
-        .index()
-        .joints
-        .iter()
-        .filter(|j| j.kind.nq() == 1 && !coupled.contains(&j.qpos_adr))
-        .filter_map(|j| j.range.map(|r| (j.qpos_adr, r)))
-        .collect();
-    for q in stride.iter_mut() {
-        for &(adr, [lo, hi]) in &limited {
-            q[adr] = q[adr].clamp(lo, hi);
-        }
-        target.apply_couplings(q);
-    }
+    tidy(target, &mut stride);
+    // Fit quality before the ground shift, which moves every site alike.
+    let site_rmse = site_rmse(target, &stride, &targets, &names)?;
     // Ground: lowest foot point on z = 0, the shift smoothed like the coordinates.
-    let feet = ground::Feet::of(target);
-    let zeros = vec![0.0; target.nv()];
-    let mut low = Vec::with_capacity(cycle_frames);
-    for q in &stride {
-        d.set_kinematics(q, &zeros)?;
-        let (r, l) = feet.lowest(&d);
-        low.push(r.min(l));
-    }
+    let low = lowest_feet(target, &stride)?;
     // The body's height moves with the gait's low harmonics (the second dominates); higher ones
     // would only follow the switching between foot geoms and demand unphysical accelerations.
     let shift = smooth_to(&low, GROUND_HARMONICS);
-    let mut ground_error = (0.0_f64, 0.0_f64);
-    for ((q, s), l) in stride.iter_mut().zip(&shift).zip(&low) {
-        q[up] -= s;
-        ground_error.0 = ground_error.0.max(s - l);
-        ground_error.1 = ground_error.1.max(l - s);
-    }
-
-    // Site errors over the stride (without progression).
-    let final_poses = site_poses(target, &stride, &names)?;
-    let site_rmse = names
-        .iter()
-        .enumerate()
-        .map(|(i, n)| {
-            let ms = (0..cycle_frames)
-                .map(|k| (final_poses[k][i].pos - targets[k][i].pos).norm_squared())
-                .sum::<f64>()
-                / cycle_frames as f64;
-            (n.clone(), ms.sqrt())
-        })
-        .collect();
+    let ground_error = lower_by(&mut stride, &shift, &low, up);
 
     // Velocities and accelerations on the periodic stride, then the cycles with progression.
-    let nv = target.nv();
-    let step = |a: &[f64], b: &[f64]| {
-        let mut v = vec![0.0; nv];
-        target.differentiate_pos(&mut v, h, a, b);
-        v
-    };
     let m = cycle_frames;
     let (mut qvel1, mut qacc1) = (Vec::with_capacity(m), Vec::with_capacity(m));
     for k in 0..m {
-        let (p, n) = (&stride[(k + m - 1) % m], &stride[(k + 1) % m]);
-        let (back, ahead) = (step(p, &stride[k]), step(&stride[k], n));
-        qvel1.push(
-            back.iter()
-                .zip(&ahead)
-                .map(|(a, b)| 0.5 * (a + b))
-                .collect::<Vec<_>>(),
+        let (v, a) = central(
+            target,
+            &stride[(k + m - 1) % m],
+            &stride[k],
+            &stride[(k + 1) % m],
+            h,
         );
-        qacc1.push(
-            back.iter()
-                .zip(&ahead)
-                .map(|(a, b)| (b - a) / h)
-                .collect::<Vec<_>>(),
-        );
+        qvel1.push(v);
+        qacc1.push(a);
     }
     let fwd_dof = target
         .index()
@@ -350,7 +251,178 @@ pub fn write_mot(reference: &Reference, path: &Path, overwrite: bool) -> Result<
     Ok(())
 }
 
-/// A data-set motion: `schwartz2008[:BIN]` (default bin Free).
+/// The fitter for `target` following `poses` of `source`: site targets, and the coordinates the
+/// two share (same name and kind) as coordinate targets.
+#[allow(clippy::type_complexity)]
+pub(crate) fn prepare_fit(
+    source: &Model,
+    target: &Model,
+    poses: &[Vec<f64>],
+    weights: &BTreeMap<String, Weights>,
+) -> Result<(Fitter, Vec<String>, Vec<Vec<fit::SitePose>>, Vec<Vec<f64>>), RetargetError> {
+    let names: Vec<String> = weights.keys().cloned().collect();
+    let missing: Vec<&str> = names
+        .iter()
+        .filter(|s| source.index().site(s).is_none())
+        .map(String::as_str)
+        .collect();
+    if !missing.is_empty() {
+        return Err(RetargetError::MissingSites {
+            model: source.label().to_owned(),
+            sites: missing.join(", "),
+        });
+    }
+    let targets = site_poses(source, poses, &names)?;
+    let mut fitter = Fitter::new(target, weights, FitOptions::default())?;
+    let shared: Vec<String> = target
+        .index()
+        .joints
+        .iter()
+        .filter(|j| {
+            j.kind.nq() == 1
+                && source
+                    .index()
+                    .joint(&j.name)
+                    .is_some_and(|s| source.index().joints[s].kind == j.kind)
+        })
+        .map(|j| j.name.clone())
+        .collect();
+    let shared = fitter.with_coordinates(&shared, fit::COORDINATE_WEIGHT);
+    let adr: Vec<usize> = shared
+        .iter()
+        .map(|n| source.index().joints[source.index().joint(n).expect("shared")].qpos_adr)
+        .collect();
+    let coords = poses
+        .iter()
+        .map(|q| adr.iter().map(|&a| q[a]).collect())
+        .collect();
+    Ok((fitter, names, targets, coords))
+}
+
+/// qpos addresses of the coordinates no joint equality fixes.
+pub(crate) fn independent_qpos(model: &Model) -> Vec<usize> {
+    let coupled: std::collections::BTreeSet<usize> = model
+        .joint_couplings()
+        .iter()
+        .map(|c| model.index().joints[c.dependent].qpos_adr)
+        .collect();
+    (0..model.nq()).filter(|i| !coupled.contains(i)).collect()
+}
+
+/// After smoothing: unit root quaternion, limits (smoothing may overshoot one the fit sat on),
+/// then the couplings.
+pub(crate) fn tidy(model: &Model, frames: &mut [Vec<f64>]) {
+    let index = model.index();
+    let coupled: std::collections::BTreeSet<usize> = model
+        .joint_couplings()
+        .iter()
+        .map(|c| index.joints[c.dependent].qpos_adr)
+        .collect();
+    let limited: Vec<(usize, [f64; 2])> = index
+        .joints
+        .iter()
+        .filter(|j| j.kind.nq() == 1 && !coupled.contains(&j.qpos_adr))
+        .filter_map(|j| j.range.map(|r| (j.qpos_adr, r)))
+        .collect();
+    let quats: Vec<usize> = index
+        .joints
+        .iter()
+        .filter(|j| j.kind == JointKind::Free)
+        .map(|j| j.qpos_adr + 3)
+        .collect();
+    for q in frames.iter_mut() {
+        for &a in &quats {
+            let n = (q[a..a + 4].iter().map(|x| x * x).sum::<f64>()).sqrt();
+            q[a..a + 4].iter_mut().for_each(|x| *x /= n);
+        }
+        for &(adr, [lo, hi]) in &limited {
+            q[adr] = q[adr].clamp(lo, hi);
+        }
+        model.apply_couplings(q);
+    }
+}
+
+/// Lowers each frame's vertical root coordinate `up` by `shift`; returns the largest
+/// penetration and float of the lowest foot point (`low`) that remain.
+pub(crate) fn lower_by(
+    frames: &mut [Vec<f64>],
+    shift: &[f64],
+    low: &[f64],
+    up: usize,
+) -> (f64, f64) {
+    let mut error = (0.0_f64, 0.0_f64);
+    for ((q, s), l) in frames.iter_mut().zip(shift).zip(low) {
+        q[up] -= s;
+        error.0 = error.0.max(s - l);
+        error.1 = error.1.max(l - s);
+    }
+    error
+}
+
+/// Central-difference velocity and acceleration at `here` on the configuration manifold.
+pub(crate) fn central(
+    model: &Model,
+    before: &[f64],
+    here: &[f64],
+    after: &[f64],
+    h: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let nv = model.nv();
+    let step = |a: &[f64], b: &[f64]| {
+        let mut v = vec![0.0; nv];
+        model.differentiate_pos(&mut v, h, a, b);
+        v
+    };
+    let (back, ahead) = (step(before, here), step(here, after));
+    let vel = back
+        .iter()
+        .zip(&ahead)
+        .map(|(a, b)| 0.5 * (a + b))
+        .collect();
+    let acc = back.iter().zip(&ahead).map(|(a, b)| (b - a) / h).collect();
+    (vel, acc)
+}
+
+/// Lowest foot point (z) per frame.
+pub(crate) fn lowest_feet(model: &Model, frames: &[Vec<f64>]) -> Result<Vec<f64>, RetargetError> {
+    let feet = ground::Feet::of(model);
+    let mut d = model.make_data();
+    let zeros = vec![0.0; model.nv()];
+    frames
+        .iter()
+        .map(|q| {
+            d.set_kinematics(q, &zeros)?;
+            let (r, l) = feet.lowest(&d);
+            Ok(r.min(l))
+        })
+        .collect()
+}
+
+/// Position RMSE per site, fitted frames against the source's site poses.
+pub(crate) fn site_rmse(
+    model: &Model,
+    frames: &[Vec<f64>],
+    targets: &[Vec<fit::SitePose>],
+    names: &[String],
+) -> Result<BTreeMap<String, f64>, RetargetError> {
+    let poses = site_poses(model, frames, names)?;
+    let n = frames.len().max(1) as f64;
+    Ok(names
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let ms = poses
+                .iter()
+                .zip(targets)
+                .map(|(p, t)| (p[i].pos - t[i].pos).norm_squared())
+                .sum::<f64>()
+                / n;
+            (name.clone(), ms.sqrt())
+        })
+        .collect())
+}
+
+/// A dataset motion: `schwartz2008[:BIN]` (default bin Free).
 pub fn dataset_bin(motion: &str) -> Result<SpeedBin, RetargetError> {
     let (set, bin) = motion.split_once(':').unwrap_or((motion, "Free"));
     match set {
