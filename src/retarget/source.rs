@@ -79,6 +79,15 @@ pub fn mot_poses(
             k + 1
         )));
     }
+    for (c, column) in storage.columns.iter().enumerate() {
+        if let Some(k) = column.iter().position(|v| !v.is_finite()) {
+            return Err(RetargetError::Data(format!(
+                "{label}: row {}, column `{}` is not a finite number",
+                k + 1,
+                storage.labels[c]
+            )));
+        }
+    }
     let index = model.index();
     let root = index
         .joint("root")
