@@ -121,26 +121,7 @@ pub fn walk_reference(
     let h = walk.stride_time / cycle_frames as f64;
 
     // Fit the stride twice round, so the first frame is warm-started like every other.
-    let started = std::time::Instant::now();
-    let mut d = target.make_data();
-    let mut q = target.qpos0().to_vec();
-    let mut fitted = vec![Vec::new(); cycle_frames];
-    for pass in 0..2 {
-        for k in 0..cycle_frames {
-            let prev = (pass > 0 || k > 0).then(|| q.clone());
-            let f = fitter.fit_frame(
-                &mut d,
-                &targets[k],
-                &coords[k],
-                &q,
-                prev.as_deref(),
-                k as f64 * h,
-            )?;
-            q = f.qpos;
-            fitted[k] = q.clone();
-        }
-    }
-    let fit_seconds_per_frame = started.elapsed().as_secs_f64() / (2 * cycle_frames) as f64;
+    let (fitted, fit_seconds_per_frame) = fit_frames(&fitter, &targets, &coords, h, 2)?;
 
     // Smooth the independent coordinates, then re-derive the coupled ones.
     let (fwd, _, up) = progression(target)?;
@@ -297,6 +278,41 @@ pub(crate) fn prepare_fit(
         .map(|q| adr.iter().map(|&a| q[a]).collect())
         .collect();
     Ok((fitter, names, targets, coords))
+}
+
+/// Fits every frame in order, each warm-started from the one before (the first from the
+/// default pose), `passes` times round (2 for a periodic stride: the second pass starts from
+/// the last frame). Returns the last pass and the seconds per fitted frame.
+pub(crate) fn fit_frames(
+    fitter: &Fitter,
+    targets: &[Vec<fit::SitePose>],
+    coords: &[Vec<f64>],
+    h: f64,
+    passes: usize,
+) -> Result<(Vec<Vec<f64>>, f64), RetargetError> {
+    let started = std::time::Instant::now();
+    let model = fitter.model();
+    let mut d = model.make_data();
+    let mut q = model.qpos0().to_vec();
+    let mut fitted = vec![Vec::new(); targets.len()];
+    for pass in 0..passes {
+        for k in 0..targets.len() {
+            let prev = (pass > 0 || k > 0).then(|| q.clone());
+            q = fitter
+                .fit_frame(
+                    &mut d,
+                    &targets[k],
+                    &coords[k],
+                    &q,
+                    prev.as_deref(),
+                    k as f64 * h,
+                )?
+                .qpos;
+            fitted[k] = q.clone();
+        }
+    }
+    let per_frame = started.elapsed().as_secs_f64() / (passes * targets.len()).max(1) as f64;
+    Ok((fitted, per_frame))
 }
 
 /// qpos addresses of the coordinates no joint equality fixes.

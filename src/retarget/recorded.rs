@@ -9,8 +9,8 @@ use std::collections::BTreeMap;
 
 use super::fit::Weights;
 use super::{
-    Reference, RetargetError, central, independent_qpos, lower_by, lowest_feet, prepare_fit,
-    progression, site_rmse, tidy,
+    Reference, RetargetError, central, fit_frames, independent_qpos, lower_by, lowest_feet,
+    prepare_fit, progression, site_rmse, tidy,
 };
 use crate::emg::filter::Sos;
 use crate::sim::Model;
@@ -36,25 +36,7 @@ pub fn recorded_reference(
 ) -> Result<Reference, RetargetError> {
     let (fitter, names, targets, coords) = prepare_fit(source, target, poses, weights)?;
     let h = 1.0 / fps;
-    let started = std::time::Instant::now();
-    let mut d = target.make_data();
-    let mut q = target.qpos0().to_vec();
-    let mut fitted = Vec::with_capacity(poses.len());
-    for k in 0..poses.len() {
-        let prev = (k > 0).then(|| q.clone());
-        q = fitter
-            .fit_frame(
-                &mut d,
-                &targets[k],
-                &coords[k],
-                &q,
-                prev.as_deref(),
-                k as f64 * h,
-            )?
-            .qpos;
-        fitted.push(q.clone());
-    }
-    let fit_seconds_per_frame = started.elapsed().as_secs_f64() / poses.len().max(1) as f64;
+    let (fitted, fit_seconds_per_frame) = fit_frames(&fitter, &targets, &coords, h, 1)?;
     let mut frames = fitted.clone();
     for i in independent_qpos(target) {
         let s = lowpass(
