@@ -135,10 +135,21 @@ fn tendon_lengths_velocities_and_moment_arms_match_closed_form() {
 
 #[test]
 fn site_pose_and_jacobian_match_closed_form() {
+    // Both the full position pass and the pose-only one (`set_pose`) the retargeting fit uses.
+    for pose_only in [false, true] {
+        site_pose_and_jacobian_case(pose_only);
+    }
+}
+
+fn site_pose_and_jacobian_case(pose_only: bool) {
     let m = arm();
     let mut d = m.make_data();
     let (q1, q2) = (-0.3_f64, 1.1_f64);
-    d.set_kinematics(&[q1, q2], &[0.0, 0.0]).unwrap();
+    if pose_only {
+        d.set_pose(&[q1, q2]).unwrap();
+    } else {
+        d.set_kinematics(&[q1, q2], &[0.0, 0.0]).unwrap();
+    }
     let hand = m.site_id("hand").unwrap();
     let (s1, c1, s12, c12) = (q1.sin(), q1.cos(), (q1 + q2).sin(), (q1 + q2).cos());
     let p = d.site_pos(hand);

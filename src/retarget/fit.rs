@@ -66,10 +66,9 @@ pub fn site_poses(
         .map(|s| model.site_id(s))
         .collect::<Result<_, _>>()?;
     let mut d = model.make_data();
-    let zeros = vec![0.0; model.nv()];
     qpos.iter()
         .map(|q| {
-            d.set_kinematics(q, &zeros)?;
+            d.set_pose(q)?;
             Ok(ids
                 .iter()
                 .map(|&s| SitePose {
@@ -269,10 +268,9 @@ impl Fitter {
         time: f64,
     ) -> Result<FrameFit, RetargetError> {
         let (nv, ni) = (self.model.nv(), self.independent.len());
-        let zeros = vec![0.0; nv];
         let mut q = start.to_vec();
         self.project(&mut q);
-        d.set_kinematics(&q, &zeros)?;
+        d.set_pose(&q)?;
         let mu = self.options.smoothness;
         let pull = |q: &[f64]| -> DVector<f64> {
             let mut v = vec![0.0; nv];
@@ -331,7 +329,7 @@ impl Fitter {
             let mut trial = q.clone();
             self.model.integrate_pos(&mut trial, &full, 1.0);
             self.project(&mut trial);
-            d.set_kinematics(&trial, &zeros)?;
+            d.set_pose(&trial)?;
             let (rt, _) = self.linearise(d, &trial, targets, coords, false);
             let trial_cost = cost_of(&rt, &trial);
             let max_step = step.amax();
@@ -353,7 +351,7 @@ impl Fitter {
                 }
             } else {
                 lambda *= 4.0;
-                d.set_kinematics(&q, &zeros)?;
+                d.set_pose(&q)?;
                 if max_step < self.options.step_tolerance || lambda > 1e12 {
                     return Ok(FrameFit {
                         qpos: q,

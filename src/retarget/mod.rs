@@ -403,11 +403,10 @@ pub(crate) fn central(
 pub(crate) fn lowest_feet(model: &Model, frames: &[Vec<f64>]) -> Result<Vec<f64>, RetargetError> {
     let feet = ground::Feet::of(model);
     let mut d = model.make_data();
-    let zeros = vec![0.0; model.nv()];
     frames
         .iter()
         .map(|q| {
-            d.set_kinematics(q, &zeros)?;
+            d.set_pose(q)?;
             let (r, l) = feet.lowest(&d);
             Ok(r.min(l))
         })

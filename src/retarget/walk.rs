@@ -160,7 +160,6 @@ pub fn periodic_walk(model: &Model, bin: &SpeedBin, frames: usize) -> Result<Wal
 
     let feet = Feet::of(model);
     let mut data = model.make_data();
-    let zeros = vec![0.0; model.nv()];
     let mut pose = |phase: f64| -> Result<(Vec<f64>, f64), RetargetError> {
         let mut q = model.qpos0().to_vec();
         for (r, l, f) in &legs {
@@ -174,13 +173,13 @@ pub fn periodic_walk(model: &Model, bin: &SpeedBin, frames: usize) -> Result<Wal
         q[root_adr + 3..root_adr + 7].copy_from_slice(&[c, s, 0.0, 0.0]);
         q[lumbar] = clamp(lumbar, t);
         model.apply_couplings(&mut q);
-        data.set_kinematics(&q, &zeros)?;
+        data.set_pose(&q)?;
         let (lr, ll) = feet.lowest(&data);
         Ok((q, lr.min(ll)))
     };
     // Leg length: hip centre over the lowest foot point at the default pose.
     let mut d0 = model.make_data();
-    d0.set_kinematics(model.qpos0(), &zeros)?;
+    d0.set_pose(model.qpos0())?;
     let (lr, ll) = feet.lowest(&d0);
     let hip = d0.body_pos(model.body_id("femur_r")?);
     let leg_length = hip[2] - lr.min(ll);

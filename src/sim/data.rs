@@ -102,6 +102,18 @@ impl Data {
         self.raw.fwd_velocity();
     }
 
+    /// Sets qpos (checked; qvel zeroed) and computes body, site and geom poses and what site
+    /// Jacobians need (`mj_kinematics`, `mj_comPos`): no tendons, actuators or inertia, which
+    /// are most of `mj_fwdPosition`'s cost on a 240-muscle model.
+    pub fn set_pose(&mut self, qpos: &[f64]) -> Result<(), SimError> {
+        check(&self.model, "qpos", qpos, self.model.nq())?;
+        self.raw.qpos_mut().copy_from_slice(qpos);
+        self.raw.qvel_mut().fill(0.0);
+        self.raw.kinematics();
+        self.raw.com_pos();
+        Ok(())
+    }
+
     /// [`Data::set_state`] then [`Data::kinematics`].
     pub fn set_kinematics(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), SimError> {
         self.set_state(qpos, qvel)?;
