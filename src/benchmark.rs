@@ -195,8 +195,7 @@ fn diagnostics(model: &str, bin: &str, reference: &Reference, r: &InverseResult)
         frames: r.activations.len(),
         speed_m_per_s: reference.speed,
         stride_time_s: reference.stride_time,
-        site_rmse_m: reference.site_rmse.values().sum::<f64>()
-            / reference.site_rmse.len().max(1) as f64,
+        site_rmse_m: crate::retarget::mean(&reference.site_rmse),
         reserve_rms: rms(&joint),
         reserve_max: joint.iter().copied().fold(0.0, f64::max),
         root_residual_rms: rms(&root),

@@ -101,6 +101,7 @@ fn muscle_torques_reproduce_libmujocos_inverse_dynamics_when_the_muscles_can() {
         speed: 0.0,
         stride_time: 0.5,
         site_rmse: Default::default(),
+        fit_site_rmse: 0.0,
         ground_error: (0.0, 0.0),
         fit_seconds_per_frame: 0.0,
     };

@@ -1,5 +1,7 @@
 //! Retargeting onto MM240 models, checked against the source model's own poses (libmujoco).
 
+mod common;
+
 use musclebench::retarget::{self, Analysis, fit};
 use musclebench::{models, sim::Model};
 
@@ -19,28 +21,8 @@ fn a_models_own_motion_fitted_onto_itself_recovers_its_coordinates() {
     let w = weights();
     let names: Vec<String> = w.keys().cloned().collect();
     let targets = fit::site_poses(&m, &walk.qpos, &names).unwrap();
-    let fitter = fit::Fitter::new(
-        &m,
-        &w,
-        fit::FitOptions {
-            smoothness: 0.0,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mut d = m.make_data();
     // From the default pose every frame: results do not hinge on a warm start.
-    let mut worst = 0.0_f64;
-    for (k, t) in targets.iter().enumerate() {
-        let f = fitter
-            .fit_frame(&mut d, t, &[], m.qpos0(), None, k as f64)
-            .unwrap();
-        for j in &m.index().joints {
-            if j.kind.nq() == 1 {
-                worst = worst.max((f.qpos[j.qpos_adr] - walk.qpos[k][j.qpos_adr]).abs());
-            }
-        }
-    }
+    let worst = common::worst_refit(&m, &w, &targets, &walk.qpos);
     assert!(worst < 1e-6, "largest coordinate error {worst} rad");
 }
 
@@ -50,7 +32,7 @@ fn the_2d_walk_keeps_sagittal_angles_and_limits_and_stays_on_the_ground() {
     let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
     let r = retarget::walk_reference(&source, &target, &bin, 2, 100, &weights()).unwrap();
     let walk = retarget::walk::periodic_walk(&source, &bin, 100).unwrap();
-    let a = Analysis::of(&r);
+    let a = Analysis::of(&r).unwrap();
     assert_eq!(a.joint_limit_violation_pct, 0.0);
     // MuscleMimic's thresholds: 5 mm penetration, 2.5 cm floating.
     assert!(
@@ -110,7 +92,7 @@ fn the_trajectory_npz_round_trips_through_the_projects_reader() {
     let r = retarget::walk_reference(&source, &target, &bin, 1, 40, &weights()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("ref.npz");
-    retarget::npz::write_npz(&r, &path, false).unwrap();
+    retarget::npz::write_npz(std::slice::from_ref(&r), &path, false).unwrap();
     let a = npz::read(&path).unwrap();
     for key in [
         "qpos",
@@ -154,7 +136,7 @@ fn the_trajectory_npz_round_trips_through_the_projects_reader() {
         assert_eq!(s[3 * site + c], d.site_pos(site)[c] as f32);
     }
     assert!(
-        retarget::npz::write_npz(&r, &path, false).is_err(),
+        retarget::npz::write_npz(std::slice::from_ref(&r), &path, false).is_err(),
         "an existing file is kept"
     );
 }
@@ -174,7 +156,7 @@ fn real_ik_data_3d_to_2d_keeps_the_sagittal_angles_within_a_degree() {
         storage.len() - 2,
         "first and last frame dropped"
     );
-    assert_eq!(Analysis::of(&r).joint_limit_violation_pct, 0.0);
+    assert_eq!(Analysis::of(&r).unwrap().joint_limit_violation_pct, 0.0);
     // The file's own columns (degrees; gait10dof18musc's knee is negative in flexion), where
     // the models' ranges can express them (MM240's knee stops at full extension).
     for (coord, column, sign) in [

@@ -1,12 +1,14 @@
 //! Readers and writers for OpenSim files, usable on their own (no dependency on musclebench):
-//! Storage tables (`.mot`, `.sto`) and the muscles of `.osim` models; `.trc` markers and model
+//! Storage tables (`.mot`, `.sto`), the muscles and markers of `.osim` models; `.trc` markers and model
 //! conversion to MJCF build on them.
 
+pub mod markers;
 pub mod osim;
 pub mod storage;
 pub mod trc;
 pub mod xml;
 
+pub use markers::{OsimMarker, read_markers};
 pub use osim::{OsimError, OsimMuscle, read_muscles};
 pub use storage::{Storage, StorageError};
 pub use trc::{Trc, TrcError};

@@ -47,6 +47,13 @@ pub enum OsimError {
         muscle: String,
         message: String,
     },
+    #[error("{}:{line}: marker `{marker}`: {message}", path.display())]
+    Marker {
+        path: PathBuf,
+        line: usize,
+        marker: String,
+        message: String,
+    },
     #[error("{}: no <ForceSet> with muscles", path.display())]
     NoMuscles { path: PathBuf },
 }
@@ -60,14 +67,19 @@ fn number(el: &Element) -> Option<f64> {
     }
 }
 
-/// Reads the muscles of an .osim file.
-pub fn read_muscles(path: impl AsRef<Path>) -> Result<Vec<OsimMuscle>, OsimError> {
-    let path = path.as_ref();
+/// Reads and parses an .osim file.
+pub(crate) fn parse_file(path: &Path) -> Result<Element, OsimError> {
     let text = std::fs::read_to_string(path).map_err(|source| OsimError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let root = xml::parse(&text, path)?;
+    Ok(xml::parse(&text, path)?)
+}
+
+/// Reads the muscles of an .osim file.
+pub fn read_muscles(path: impl AsRef<Path>) -> Result<Vec<OsimMuscle>, OsimError> {
+    let path = path.as_ref();
+    let root = parse_file(path)?;
     let mut found = Vec::new();
     root.find_all(
         &|e| e.name.ends_with("Muscle") && e.attr("name").is_some(),

@@ -4,18 +4,21 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
+use musclebench::retarget::clips::{Clips, Request};
 use musclebench::retarget::{self, Analysis, fit};
 use musclebench::{cli, models, sim::Model};
 use std::process::ExitCode;
 
-/// Retarget a motion onto a model: today a data set's normalised gait cycle (schwartz2008[:BIN])
-/// turned into a periodic walk on the source model.
+/// Retarget motion onto a model (GMR-style site fitting) and write the reference: OpenSim IK
+/// coordinates, site or marker trajectories, or a data set's normalised gait cycle turned into a
+/// periodic walk. Several motions are fitted in parallel, one clip per thread.
 #[derive(Parser)]
 #[command(name = "retarget", version)]
 struct Cli {
-    /// An OpenSim IK .mot/.sto, or a data set and speed bin, e.g. `schwartz2008:Free`.
-    #[arg(long)]
-    motion: String,
+    /// An OpenSim IK .mot/.sto, a trajectory .npz (its sites), a marker .trc (with --markers),
+    /// or a data set and speed bin, e.g. `schwartz2008:Free`. Repeat for several clips.
+    #[arg(long, required = true)]
+    motion: Vec<String>,
     /// For .mot motion: coordinate map TOML ([coordinates] name = { from, sign }); default: the
     /// gait2392 family's (knee sign, lumbar_extension).
     #[arg(long)]
@@ -23,16 +26,24 @@ struct Cli {
     /// For .mot motion: skip columns the source model has no coordinate for.
     #[arg(long)]
     ignore_missing: bool,
+    /// For .trc motion: an .osim whose MarkerSet places the markers, or a marker map TOML.
+    #[arg(long)]
+    markers: Option<PathBuf>,
     /// Target model (file or provisioned name: mm240-2d, mm240-3d, myofullbody).
     #[arg(long)]
     target: String,
-    /// Output: a MuscleMimic / LocoMuJoCo trajectory (.npz) or the coordinates as an OpenSim .mot.
+    /// Output: a MuscleMimic / LocoMuJoCo trajectory (.npz, every clip, split_points between
+    /// them) or the coordinates as an OpenSim .mot (one clip).
     #[arg(long)]
     out: PathBuf,
-    /// Source model the motion is posed on.
+    /// Also write the fitted coordinates as an OpenSim .mot (one clip).
+    #[arg(long)]
+    mot: Option<PathBuf>,
+    /// Source model that .mot and data-set motion is posed on.
     #[arg(long, default_value = "mm240-3d")]
     source: String,
-    /// Analysis JSON with the fit's quality metrics.
+    /// Analysis JSON with the fit's quality metrics (an object; a list of them for several
+    /// clips).
     #[arg(long)]
     report: Option<PathBuf>,
     /// Match table (TOML: [sites] name = { position, rotation }); default: MuscleMimic's sites.
@@ -62,7 +73,16 @@ fn run(args: Cli) -> Result<()> {
             args.out.display()
         );
     }
-    for p in std::iter::once(&args.out).chain(args.report.as_ref()) {
+    if let Some(m) = &args.mot
+        && m.extension().is_none_or(|e| e != "mot")
+    {
+        bail!("{}: --mot must end in .mot", m.display());
+    }
+    let outputs: Vec<&PathBuf> = std::iter::once(&args.out)
+        .chain(args.report.as_ref())
+        .chain(args.mot.as_ref())
+        .collect();
+    for p in &outputs {
         if p.exists() && !args.force {
             bail!(
                 "{}: already exists; not overwritten (use --force to replace it)",
@@ -71,68 +91,86 @@ fn run(args: Cli) -> Result<()> {
         }
     }
     let source = Model::from_file(models::resolve(&args.source)?)?;
-    let target = Model::from_file(models::resolve(&args.target)?)?;
+    let target_path = models::resolve(&args.target)?;
+    let target = Model::from_file(&target_path)?;
     let weights = match &args.sites {
         Some(p) => fit::read_match_file(p)?,
         None => fit::read_match(fit::DEFAULT_MATCH, "default match table")?,
     };
-    let bar = indicatif::ProgressBar::new_spinner()
-        .with_message(format!("fitting {} onto {}", args.motion, args.target));
-    bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let recorded = [".mot", ".sto"].iter().any(|e| args.motion.ends_with(e));
-    let reference = if recorded {
-        let storage = opensim_convert::Storage::read(&args.motion)?;
-        let map = match &args.coordinates {
-            Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("reading {}", p.display()))?;
-                retarget::source::read_map(&text, &p.display().to_string())?
-            }
-            None => retarget::source::read_map(
-                retarget::source::OPENSIM_COORDINATES,
-                "built-in OpenSim map",
-            )?,
-        };
-        let (fps, poses) = retarget::source::mot_poses(
-            &source,
-            &storage,
-            &args.motion,
-            &map,
-            args.ignore_missing,
-        )?;
-        retarget::recorded::recorded_reference(&source, &target, &poses, fps, &weights)?
-    } else {
-        let bin = retarget::dataset_bin(&args.motion)?;
-        retarget::walk_reference(&source, &target, &bin, args.cycles, args.frames, &weights)?
+    let request = Request {
+        motions: &args.motion,
+        source: &source,
+        target: &target,
+        target_path: &target_path,
+        weights: &weights,
+        coordinates: args.coordinates.as_deref(),
+        ignore_missing: args.ignore_missing,
+        markers: args.markers.as_deref(),
+        cycles: args.cycles,
+        frames: args.frames,
     };
+    let clips = Clips::read(&request)?;
+    let mot_out = if npz {
+        args.mot.as_ref()
+    } else {
+        Some(&args.out)
+    };
+    if let Some(m) = mot_out
+        && clips.len() != 1
+    {
+        bail!(
+            "{}: a .mot holds one clip and the motion gives {}; write a .npz",
+            m.display(),
+            clips.len()
+        );
+    }
+    for n in &clips.notes {
+        eprintln!("note: {n}");
+    }
+    let bar = indicatif::ProgressBar::new(clips.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} clips fitted {msg}")
+            .context("progress template")?,
+    );
+    bar.set_message(format!("onto {}", args.target));
+    let references = clips.fit(&request, &|| bar.inc(1))?;
     bar.finish_and_clear();
     if npz {
-        retarget::npz::write_npz(&reference, &args.out, args.force)?;
-    } else {
-        retarget::write_mot(&reference, &args.out, args.force)?;
+        retarget::npz::write_npz(&references, &args.out, args.force)?;
     }
-    let analysis = Analysis::of(&reference);
+    if let Some(m) = mot_out {
+        retarget::write_mot(&references[0], m, args.force)?;
+    }
+    let analyses = references
+        .iter()
+        .map(Analysis::of)
+        .collect::<Result<Vec<Analysis>, _>>()?;
     if let Some(p) = &args.report {
-        let json = serde_json::to_string_pretty(&analysis).context("serialising the analysis")?;
+        let json = if let [one] = analyses.as_slice() {
+            serde_json::to_string_pretty(one)
+        } else {
+            serde_json::to_string_pretty(&analyses)
+        }
+        .context("serialising the analysis")?;
         musclebench::io::write_atomic(p, json.as_bytes(), args.force)?;
     }
-    let timing = if recorded {
-        format!("{:.2} s", analysis.frames as f64 / analysis.fps)
-    } else {
-        format!(
-            "{:.2} m/s, stride {:.3} s",
-            analysis.speed_m_per_s, analysis.stride_time_s
-        )
-    };
-    println!(
-        "{} frames at {:.1} Hz ({timing}); site RMSE {:.1} mm; {:.2} ms/frame to fit",
-        analysis.frames,
-        analysis.fps,
-        1e3 * analysis.mean_site_position_rmse,
-        analysis.fit_ms_per_frame
-    );
-    println!("wrote {}", args.out.display());
-    if let Some(p) = &args.report {
+    for (motion, analysis) in clips.labels().iter().zip(&analyses) {
+        let timing = if analysis.speed_m_per_s == 0.0 {
+            format!("{:.2} s", analysis.frames as f64 / analysis.fps)
+        } else {
+            format!(
+                "{:.2} m/s, stride {:.3} s",
+                analysis.speed_m_per_s, analysis.stride_time_s
+            )
+        };
+        println!(
+            "{motion}: {} frames at {:.1} Hz ({timing}); site RMSE {:.1} mm; {:.2} ms/frame to fit",
+            analysis.frames,
+            analysis.fps,
+            1e3 * analysis.mean_site_position_rmse,
+            analysis.fit_ms_per_frame
+        );
+    }
+    for p in outputs {
         println!("wrote {}", p.display());
     }
     Ok(())

@@ -45,6 +45,24 @@ impl NpyArray {
         }
     }
 
+    /// Numeric values as f64 (None for strings).
+    pub fn to_f64(&self) -> Option<Vec<f64>> {
+        match &self.data {
+            NpyData::F32(v) => Some(v.iter().map(|&x| x as f64).collect()),
+            NpyData::F64(v) => Some(v.clone()),
+            NpyData::I32(v) => Some(v.iter().map(|&x| x as f64).collect()),
+            NpyData::I64(v) => Some(v.iter().map(|&x| x as f64).collect()),
+            NpyData::Str(_) => None,
+        }
+    }
+    /// The strings of a `<U` array.
+    pub fn as_strings(&self) -> Option<&[String]> {
+        match &self.data {
+            NpyData::Str(v) => Some(v),
+            _ => None,
+        }
+    }
+
     fn descr(&self) -> String {
         match &self.data {
             NpyData::F32(_) => "<f4".into(),

@@ -280,6 +280,42 @@ pub fn add_mimic_sites(doc: &mut Document, log: &mut EditLog) -> Result<Vec<Stri
     Ok(added)
 }
 
+/// Adds marker sites: small spheres in group 4 at `pos` (m) in the named bodies' frames, as
+/// OpenSim places a marker in its parent body's frame. Returns an error naming the first
+/// site that exists already or whose body is missing.
+pub fn add_sites(
+    doc: &mut Document,
+    sites: &[(String, String, [f64; 3])],
+    log: &mut EditLog,
+) -> Result<(), MjcfError> {
+    let existing = doc.names("site");
+    for (name, body, pos) in sites {
+        if existing.contains(name) {
+            return Err(MjcfError::Invalid(format!(
+                "{}: site `{name}` already exists",
+                doc.label
+            )));
+        }
+        let label = doc.label.clone();
+        let b = doc.body_mut(body).ok_or_else(|| {
+            MjcfError::Invalid(format!("{label}: no body `{body}` for site `{name}`"))
+        })?;
+        b.children.push(element(
+            "site",
+            &[
+                ("name", name.clone()),
+                ("type", "sphere".into()),
+                ("size", ".01".into()),
+                ("group", "4".into()),
+                ("pos", format_numbers(pos)),
+                ("rgba", "0.2 0.2 0.8 0.5".into()),
+            ],
+        ));
+    }
+    log.note(format!("added {} marker sites", sites.len()));
+    Ok(())
+}
+
 /// Top-level sections named `name`.
 pub(super) fn section<'a>(doc: &'a Document, name: &'a str) -> impl Iterator<Item = &'a Element> {
     doc.root.children.iter().filter(move |c| c.name == name)

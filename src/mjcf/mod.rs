@@ -20,8 +20,8 @@ pub mod spatial;
 
 pub use doc::Document;
 pub use edit::{
-    MIMIC_SITES, add_mimic_sites, glob_match, keep_actuators, lock_joints, prune, remove_actuators,
-    remove_bodies, remove_joints,
+    MIMIC_SITES, add_mimic_sites, add_sites, glob_match, keep_actuators, lock_joints, prune,
+    remove_actuators, remove_bodies, remove_joints,
 };
 pub use fuse::{Fused, Planar, fuse, make_planar};
 pub use info::{ModelInfo, info};

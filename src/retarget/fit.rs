@@ -210,6 +210,10 @@ impl Fitter {
         assert_eq!(coords.len(), nc, "one value per coordinate target");
         let (mut jp, mut jr) = (vec![0.0; 3 * nv], vec![0.0; 3 * nv]);
         for (i, ((s, w), t)) in self.sites.iter().zip(targets).enumerate() {
+            // A site not seen in this frame (NaN target) contributes nothing.
+            if !t.pos.iter().all(|x| x.is_finite()) {
+                continue;
+            }
             let p = Vector3::from(d.site_pos(*s));
             let rot = Matrix3::from_row_slice(&d.site_mat(*s));
             let ep = (t.pos - p) * w.position;

@@ -11,10 +11,13 @@
 //! (`mj_differentiatePos`) for qvel and qacc. Written as an OpenSim `.mot` ([`write_mot`]) or a
 //! MuscleMimic trajectory `.npz` ([`npz::write_npz`]).
 
+mod analysis;
+pub mod clips;
 pub mod fit;
 pub mod ground;
 pub mod npz;
 pub mod recorded;
+pub mod sites;
 pub mod source;
 pub mod walk;
 
@@ -23,6 +26,7 @@ use std::path::Path;
 
 use crate::io::gaitdata::{Band, SpeedBin};
 use crate::sim::{JointKind, Model, SimError};
+pub use analysis::Analysis;
 use fit::{FitOptions, Fitter, Weights, site_poses};
 use walk::Periodic;
 
@@ -61,6 +65,8 @@ pub struct Reference {
     pub stride_time: f64,
     /// Position RMSE per site (m), target against source, before the ground shift.
     pub site_rmse: BTreeMap<String, f64>,
+    /// Mean over sites of the position RMSE of the per-frame fit itself, before smoothing (m).
+    pub fit_site_rmse: f64,
     /// Largest penetration and float of the lowest foot point after smoothing (m).
     pub ground_error: (f64, f64),
     /// Seconds spent fitting per frame.
@@ -135,6 +141,7 @@ pub fn walk_reference(
     tidy(target, &mut stride);
     // Fit quality before the ground shift, which moves every site alike.
     let site_rmse = site_rmse(target, &stride, &targets, &names)?;
+    let fit_site_rmse = mean(&self::site_rmse(target, &fitted, &targets, &names)?);
     // Ground: lowest foot point on z = 0, the shift smoothed like the coordinates.
     let low = lowest_feet(target, &stride)?;
     // The body's height moves with the gait's low harmonics (the second dominates); higher ones
@@ -175,6 +182,7 @@ pub fn walk_reference(
         speed: walk.speed,
         stride_time: walk.stride_time,
         site_rmse,
+        fit_site_rmse,
         ground_error,
         fit_seconds_per_frame,
     };
@@ -413,6 +421,11 @@ pub(crate) fn lowest_feet(model: &Model, frames: &[Vec<f64>]) -> Result<Vec<f64>
         .collect()
 }
 
+/// The mean of per-site values.
+pub fn mean(per_site: &BTreeMap<String, f64>) -> f64 {
+    per_site.values().sum::<f64>() / per_site.len().max(1) as f64
+}
+
 /// Position RMSE per site, fitted frames against the source's site poses.
 pub(crate) fn site_rmse(
     model: &Model,
@@ -421,18 +434,18 @@ pub(crate) fn site_rmse(
     names: &[String],
 ) -> Result<BTreeMap<String, f64>, RetargetError> {
     let poses = site_poses(model, frames, names)?;
-    let n = frames.len().max(1) as f64;
     Ok(names
         .iter()
         .enumerate()
         .map(|(i, name)| {
-            let ms = poses
+            // Frames where the site was not seen (NaN target) do not count.
+            let (sum, seen) = poses
                 .iter()
                 .zip(targets)
                 .map(|(p, t)| (p[i].pos - t[i].pos).norm_squared())
-                .sum::<f64>()
-                / n;
-            (name.clone(), ms.sqrt())
+                .filter(|e| e.is_finite())
+                .fold((0.0, 0usize), |(s, k), e| (s + e, k + 1));
+            (name.clone(), (sum / seen.max(1) as f64).sqrt())
         })
         .collect())
 }
@@ -460,62 +473,5 @@ pub fn dataset_bin(motion: &str) -> Result<SpeedBin, RetargetError> {
         other => Err(RetargetError::Data(format!(
             "`{other}`: not a motion file or data set this build can walk (schwartz2008[:BIN])"
         ))),
-    }
-}
-
-/// Quality metrics of a reference, MuscleMimic's where they apply.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct Analysis {
-    pub model: String,
-    pub frames: usize,
-    pub fps: f64,
-    pub speed_m_per_s: f64,
-    pub stride_time_s: f64,
-    /// Per site, m.
-    pub site_position_rmse: BTreeMap<String, f64>,
-    pub mean_site_position_rmse: f64,
-    /// Percent of frames with a limited coordinate outside its range.
-    pub joint_limit_violation_pct: f64,
-    pub max_penetration_m: f64,
-    pub max_float_m: f64,
-    pub fit_ms_per_frame: f64,
-}
-
-impl Analysis {
-    pub fn of(r: &Reference) -> Analysis {
-        // Independent coordinates only: coupled ones follow their polynomials, as MuJoCo does.
-        let (independent, _) = r.model.coupling_map(r.model.qpos0());
-        let joints: Vec<_> = r
-            .model
-            .index()
-            .joints
-            .iter()
-            .filter(|j| j.kind.nq() == 1 && independent.contains(&j.dof_adr))
-            .collect();
-        let violating = r
-            .qpos
-            .iter()
-            .filter(|q| {
-                joints.iter().any(|j| {
-                    j.range.is_some_and(|[lo, hi]| {
-                        q[j.qpos_adr] < lo - 1e-9 || q[j.qpos_adr] > hi + 1e-9
-                    })
-                })
-            })
-            .count();
-        Analysis {
-            model: r.model.label().to_owned(),
-            frames: r.qpos.len(),
-            fps: r.fps,
-            speed_m_per_s: r.speed,
-            stride_time_s: r.stride_time,
-            mean_site_position_rmse: r.site_rmse.values().sum::<f64>()
-                / r.site_rmse.len().max(1) as f64,
-            site_position_rmse: r.site_rmse.clone(),
-            joint_limit_violation_pct: 100.0 * violating as f64 / r.qpos.len().max(1) as f64,
-            max_penetration_m: r.ground_error.0,
-            max_float_m: r.ground_error.1,
-            fit_ms_per_frame: 1e3 * r.fit_seconds_per_frame,
-        }
     }
 }

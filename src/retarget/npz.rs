@@ -1,7 +1,8 @@
 //! The reference as a MuscleMimic / LocoMuJoCo trajectory (`Trajectory.save`: `np.savez` of
 //! the `TrajectoryData`, `TrajectoryInfo` and `TrajectoryModel` fields, loaded by
 //! `Trajectory.load`). Arrays are float32 and int32 as jax stores them; quaternions w, x, y, z;
-//! one clip, so `split_points` is [0, T].
+//! several clips (all on one model, at one rate) go one after the other, `split_points` holding
+//! each clip's first frame and the total.
 
 use std::path::Path;
 
@@ -33,10 +34,29 @@ fn jnt_type(k: JointKind) -> i32 {
     }
 }
 
-/// Writes `reference` as a trajectory `.npz`, replaying forward kinematics for body and site
-/// data.
-pub fn write_npz(reference: &Reference, path: &Path, overwrite: bool) -> Result<(), RetargetError> {
-    let model = &reference.model;
+/// Writes `clips` (one reference or more, same model and rate) as a trajectory `.npz`,
+/// replaying forward kinematics for body and site data.
+pub fn write_npz(clips: &[Reference], path: &Path, overwrite: bool) -> Result<(), RetargetError> {
+    let Some(first) = clips.first() else {
+        return Err(RetargetError::Data(format!(
+            "{}: no clips to write",
+            path.display()
+        )));
+    };
+    let model = &first.model;
+    if let Some((k, c)) = clips.iter().enumerate().find(|(_, c)| {
+        c.model.label() != model.label() || c.model.nq() != model.nq() || c.fps != first.fps
+    }) {
+        return Err(RetargetError::Data(format!(
+            "{}: clip {} is on {} at {} Hz, clip 1 on {} at {} Hz; one trajectory holds one model at one rate",
+            path.display(),
+            k + 1,
+            c.model.label(),
+            c.fps,
+            model.label(),
+            first.fps
+        )));
+    }
     let index = model.index();
     if index.joints.iter().any(|j| j.kind == JointKind::Ball) {
         return Err(RetargetError::Data(format!(
@@ -44,8 +64,14 @@ pub fn write_npz(reference: &Reference, path: &Path, overwrite: bool) -> Result<
             model.label()
         )));
     }
+    let qpos: Vec<&Vec<f64>> = clips.iter().flat_map(|c| &c.qpos).collect();
+    let qvel: Vec<&Vec<f64>> = clips.iter().flat_map(|c| &c.qvel).collect();
+    let mut splits = vec![0i32];
+    for c in clips {
+        splits.push(splits[splits.len() - 1] + c.qpos.len() as i32);
+    }
     let (t, nq, nv, nb, ns) = (
-        reference.qpos.len(),
+        qpos.len(),
         model.nq(),
         model.nv(),
         model.nbody(),
@@ -54,7 +80,7 @@ pub fn write_npz(reference: &Reference, path: &Path, overwrite: bool) -> Result<
     let mut d = model.make_data();
     let (mut xpos, mut xquat, mut cvel, mut com, mut sxpos, mut sxmat) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
-    for (q, v) in reference.qpos.iter().zip(&reference.qvel) {
+    for (q, v) in qpos.iter().zip(&qvel) {
         d.set_kinematics(q, v)?;
         for b in 0..nb {
             xpos.extend(d.body_pos(b));
@@ -73,11 +99,11 @@ pub fn write_npz(reference: &Reference, path: &Path, overwrite: bool) -> Result<
     let arrays: Vec<(&str, NpyArray)> = vec![
         (
             "qpos",
-            f32s(vec![t, nq], reference.qpos.iter().flatten().copied()),
+            f32s(vec![t, nq], qpos.iter().copied().flatten().copied()),
         ),
         (
             "qvel",
-            f32s(vec![t, nv], reference.qvel.iter().flatten().copied()),
+            f32s(vec![t, nv], qvel.iter().copied().flatten().copied()),
         ),
         ("xpos", f32s(vec![t, nb, 3], xpos)),
         ("xquat", f32s(vec![t, nb, 4], xquat)),
@@ -85,12 +111,12 @@ pub fn write_npz(reference: &Reference, path: &Path, overwrite: bool) -> Result<
         ("subtree_com", f32s(vec![t, nb, 3], com)),
         ("site_xpos", f32s(vec![t, ns, 3], sxpos)),
         ("site_xmat", f32s(vec![t, ns, 9], sxmat)),
-        ("split_points", i32s(vec![0, t as i32])),
+        ("split_points", i32s(splits)),
         (
             "joint_names",
             NpyArray::strings(index.joints.iter().map(|j| j.name.clone()).collect()),
         ),
-        ("frequency", NpyArray::scalar_f64(reference.fps)),
+        ("frequency", NpyArray::scalar_f64(first.fps)),
         (
             "body_names",
             NpyArray::strings(index.bodies.iter().map(|b| b.name.clone()).collect()),

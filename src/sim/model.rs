@@ -147,6 +147,10 @@ impl Model {
     pub fn qpos0(&self) -> &[f64] {
         self.raw.qpos0()
     }
+    /// Tendon lengths at `qpos0` (m).
+    pub fn tendon_length0(&self) -> &[f64] {
+        self.raw.tendon_length0()
+    }
 
     /// The equality constraints.
     pub fn equalities(&self) -> Vec<EqualityInfo> {

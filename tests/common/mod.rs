@@ -93,3 +93,34 @@ impl Rng {
         lo + (hi - lo) * (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// Fits every frame from the default pose (no warm start, no smoothing) and returns the
+/// largest error of any hinge or slide against `want`.
+pub fn worst_refit(
+    m: &musclebench::sim::Model,
+    w: &std::collections::BTreeMap<String, musclebench::retarget::fit::Weights>,
+    targets: &[Vec<musclebench::retarget::fit::SitePose>],
+    want: &[Vec<f64>],
+) -> f64 {
+    use musclebench::retarget::fit;
+    let fitter = fit::Fitter::new(
+        m,
+        w,
+        fit::FitOptions {
+            smoothness: 0.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut d = m.make_data();
+    let mut worst = 0.0_f64;
+    for (k, t) in targets.iter().enumerate() {
+        let f = fitter
+            .fit_frame(&mut d, t, &[], m.qpos0(), None, k as f64)
+            .unwrap();
+        for j in m.index().joints.iter().filter(|j| j.kind.nq() == 1) {
+            worst = worst.max((f.qpos[j.qpos_adr] - want[k][j.qpos_adr]).abs());
+        }
+    }
+    worst
+}
