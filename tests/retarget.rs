@@ -195,3 +195,28 @@ fn real_ik_data_3d_to_2d_keeps_the_sagittal_angles_within_a_degree() {
         .to_string();
     assert!(e.contains("lumbar_bending") && e.contains("bad.mot"), "{e}");
 }
+
+#[test]
+fn the_falisse_walk_follows_its_sagittal_angles_on_mm240_2d() {
+    let (source, target) = (model("mm240-3d"), model("mm240-2d"));
+    let bin = retarget::dataset_bin("falisse2019").unwrap();
+    let r = retarget::walk_reference(&source, &target, &bin, 1, 100, &weights()).unwrap();
+    let data =
+        musclebench::io::falisse2019::read(&musclebench::io::falisse2019::default_path()).unwrap();
+    let idx = target.index();
+    // The export's means (radians; its knee is negative in flexion, MyoFullBody's positive),
+    // sampled at 0..99 % as frame k of the cycle is.
+    for (channel, coord, sign) in [
+        ("hip_flexion", "hip_flexion_r", 1.0),
+        ("knee_angle", "knee_angle_r", -1.0),
+        ("ankle_angle", "ankle_angle_r", 1.0),
+    ] {
+        let want = &data.bin.angles[channel].mean;
+        let adr = idx.joints[idx.joint(coord).unwrap()].qpos_adr;
+        let worst = (0..100)
+            .map(|k| (r.qpos[k][adr] - sign * want[k]).abs().to_degrees())
+            .fold(0.0_f64, f64::max);
+        // 12 Fourier harmonics of a 100-sample mean, then the fit: within a degree and a half.
+        assert!(worst < 1.5, "{coord}: {worst:.2} deg from the data");
+    }
+}

@@ -16,7 +16,8 @@ use std::process::ExitCode;
 #[command(name = "retarget", version)]
 struct Cli {
     /// An OpenSim IK .mot/.sto, a trajectory .npz (its sites), a marker .trc (with --markers),
-    /// or a data set and speed bin, e.g. `schwartz2008:Free`. Repeat for several clips.
+    /// or a data set's gait cycle walked: `schwartz2008[:BIN]` (default Free) or `falisse2019`.
+    /// Repeat for several clips.
     #[arg(long, required = true)]
     motion: Vec<String>,
     /// For .mot motion: coordinate map TOML ([coordinates] name = { from, sign }); default: the

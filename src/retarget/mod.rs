@@ -450,7 +450,7 @@ pub(crate) fn site_rmse(
         .collect())
 }
 
-/// A dataset motion: `schwartz2008[:BIN]` (default bin Free).
+/// A dataset motion: `schwartz2008[:BIN]` (default bin Free) or `falisse2019`.
 pub fn dataset_bin(motion: &str) -> Result<SpeedBin, RetargetError> {
     let (set, bin) = motion.split_once(':').unwrap_or((motion, "Free"));
     match set {
@@ -470,8 +470,62 @@ pub fn dataset_bin(motion: &str) -> Result<SpeedBin, RetargetError> {
                     ))
                 })
         }
+        "falisse2019" => falisse_walk_bin(),
         other => Err(RetargetError::Data(format!(
-            "`{other}`: not a motion file or data set this build can walk (schwartz2008[:BIN])"
+            "`{other}`: not a motion file or data set this build can walk (schwartz2008[:BIN], falisse2019)"
         ))),
     }
+}
+
+/// Falisse 2019's natural-speed bin as a walk: its sagittal angles under the walk's channel
+/// names (the knee made positive in flexion), the hip's frontal and transverse angles and the
+/// pelvic tilt held at zero (the export has none), each waveform closed at 100 % by its first
+/// sample. The export has no speed or cadence either, so the timing is Schwartz 2008's Free bin
+/// (self-selected speed, dimensionless after Hof), scaled to the model's leg length.
+fn falisse_walk_bin() -> Result<SpeedBin, RetargetError> {
+    let data = crate::io::falisse2019::read(&crate::io::falisse2019::default_path())
+        .map_err(|e| RetargetError::Data(e.to_string()))?;
+    let free = dataset_bin("schwartz2008:Free")?;
+    let closed = |b: &Band, sign: f64| {
+        let mut pct_gait = b.pct_gait.clone();
+        let mut mean: Vec<f64> = b.mean.iter().map(|x| sign * x).collect();
+        let mut sd = b.sd.clone();
+        if pct_gait.last().is_some_and(|&p| p < 100.0) {
+            pct_gait.push(100.0);
+            mean.push(mean[0]);
+            sd.push(sd[0]);
+        }
+        Band { pct_gait, mean, sd }
+    };
+    let mut angles = BTreeMap::new();
+    for (from, to, sign) in [
+        ("hip_flexion", walk::LEG_CHANNELS[0].0, 1.0),
+        ("knee_angle", walk::LEG_CHANNELS[3].0, -1.0),
+        ("ankle_angle", walk::LEG_CHANNELS[4].0, 1.0),
+    ] {
+        let b =
+            data.bin.angles.get(from).ok_or_else(|| {
+                RetargetError::Data(format!("falisse2019 has no `{from}` angles"))
+            })?;
+        angles.insert(to.to_owned(), closed(b, sign));
+    }
+    let zero = |b: &Band| Band {
+        pct_gait: b.pct_gait.clone(),
+        mean: vec![0.0; b.mean.len()],
+        sd: vec![0.0; b.mean.len()],
+    };
+    let flat = zero(&angles[walk::LEG_CHANNELS[0].0]);
+    for ch in [
+        walk::LEG_CHANNELS[1].0,
+        walk::LEG_CHANNELS[2].0,
+        walk::PELVIC_TILT,
+    ] {
+        angles.insert(ch.to_owned(), flat.clone());
+    }
+    Ok(SpeedBin {
+        name: crate::io::falisse2019::BIN.to_owned(),
+        emg: data.bin.emg,
+        angles,
+        gait: free.gait,
+    })
 }

@@ -27,7 +27,7 @@ pub const LEG_CHANNELS: [(&str, &str); 5] = [
     ("Knee Flex/Extension", "knee_angle"),
     ("Ankle Dorsi/Plantarflexion", "ankle_angle"),
 ];
-const PELVIC_TILT: &str = "Pelvic Ant/Posterior Tilt";
+pub const PELVIC_TILT: &str = "Pelvic Ant/Posterior Tilt";
 /// Harmonics kept in every coordinate.
 pub const HARMONICS: usize = 12;
 const G: f64 = 9.81;
