@@ -87,6 +87,9 @@ fn copies_score_zero_and_offsets_score_their_offset() {
     }
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.starts_with("<!DOCTYPE html>") && html.matches("<svg").count() == 2);
+    // The table as HTML: two header rows, a title row per section, a row per channel and a
+    // pooled row per section.
+    assert_eq!(html.matches("<tr>").count(), 2 + 2 + t.rows.len() + 2);
     for row in &t.rows {
         let (a, b) = (&row.pooled[0], &row.pooled[1]);
         if a.n == 0 {
@@ -247,4 +250,73 @@ fn falisse2019_reads_its_trials_and_scores_a_copy_of_itself() {
         "the copy has no tibant_r column"
     );
     assert!(t.warnings.iter().any(|w| w.contains("tibant_r")));
+}
+
+/// Debian's Chromium (`chromium`), or `$CHROMIUM`.
+fn chromium() -> Option<std::path::PathBuf> {
+    if let Some(p) = std::env::var_os("CHROMIUM") {
+        return Some(p.into());
+    }
+    ["chromium", "chromium-browser"].iter().find_map(|name| {
+        std::env::var_os("PATH").and_then(|paths| {
+            std::env::split_paths(&paths)
+                .map(|d| d.join(name))
+                .find(|p| p.is_file())
+        })
+    })
+}
+
+#[test]
+fn the_report_renders_in_headless_chromium_with_its_figures() {
+    let Some(browser) = chromium() else {
+        // .ci/run installs Chromium and sets this, so CI cannot skip the check.
+        assert!(
+            std::env::var_os("MUSCLEBENCH_REQUIRE_BROWSER").is_none(),
+            "MUSCLEBENCH_REQUIRE_BROWSER is set but no chromium was found"
+        );
+        eprintln!("skipped: no chromium on PATH (apt-get install chromium)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let rollout = dir.path().join("synthetic_exact.csv");
+    synthetic_rollout(&rollout, 0.0, 0.0);
+    let out = dir.path().join("scores");
+    musclebench::score::score_files("schwartz2008", &[rollout], None, None, &out, false).unwrap();
+    let shot = dir.path().join("report.png");
+    let status = Command::new(&browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=1000,2400",
+            &format!("--screenshot={}", shot.display()),
+            &format!("file://{}", out.join("report.html").display()),
+        ])
+        .env("HOME", dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success() && shot.is_file(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let png = resvg::tiny_skia::Pixmap::load_png(&shot).unwrap();
+    assert_eq!((png.width(), png.height()), (1000, 2400));
+    // The figures draw the speed bins in blues (text is black on white): a page whose SVGs
+    // failed to render would have none.
+    let pixels = png.pixels();
+    let blue = pixels
+        .iter()
+        .filter(|p| p.blue() as i32 > p.red() as i32 + 50)
+        .count();
+    let ink = pixels
+        .iter()
+        .filter(|p| (p.red() as u32 + p.green() as u32 + p.blue() as u32) < 600)
+        .count();
+    assert!(
+        blue as f64 > 1e-3 * pixels.len() as f64 && ink as f64 > 5e-3 * pixels.len() as f64,
+        "{blue} blue and {ink} inked pixels of {}",
+        pixels.len()
+    );
 }

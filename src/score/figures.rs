@@ -195,10 +195,11 @@ pub fn svg(human: &[SpeedBin], rollouts: &[Rollout], map: &ChannelMap, kind: Kin
     out
 }
 
-/// A self-contained HTML page: the table and both figures inline.
-pub fn report_html(t: &ScoreTable, table_md: &str, kinematics: &str, activations: &str) -> String {
+/// A self-contained HTML page: the table (HTML, from [`super::render::html`]) and both
+/// figures inline.
+pub fn report_html(t: &ScoreTable, table: &str, kinematics: &str, activations: &str) -> String {
     let mut html = String::from(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>musclebench report</title>\n<style>body{font-family:sans-serif;margin:2em}pre{background:#f6f6f6;padding:1em}</style></head><body>\n<h1>musclebench: scores against human data</h1>\n",
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>musclebench report</title>\n<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}td,th{padding:2px 8px;text-align:right}td:first-child{text-align:left}th.section{text-align:left;font-style:italic;background:#f3f3f3}thead th{border-bottom:1px solid #999}.figure{overflow-x:auto}</style></head><body>\n<h1>musclebench: scores against human data</h1>\n",
     );
     let _ = writeln!(
         html,
@@ -206,11 +207,7 @@ pub fn report_html(t: &ScoreTable, table_md: &str, kinematics: &str, activations
         esc(&t.models.join(", ")),
         esc(&t.bins.join(", "))
     );
-    let _ = writeln!(
-        html,
-        "<h2>RMSE and Pearson r</h2>\n<pre>{}</pre>",
-        esc(table_md)
-    );
+    let _ = writeln!(html, "<h2>RMSE and Pearson r</h2>\n{table}");
     if !t.warnings.is_empty() {
         html.push_str("<h2>Warnings</h2><ul>\n");
         for w in &t.warnings {
@@ -220,7 +217,7 @@ pub fn report_html(t: &ScoreTable, table_md: &str, kinematics: &str, activations
     }
     let _ = writeln!(
         html,
-        "<h2>Joint kinematics (deg)</h2>\n{kinematics}<h2>Muscle activations and EMG</h2>\n{activations}</body></html>"
+        "<h2>Joint kinematics (deg)</h2>\n<div class=\"figure\">{kinematics}</div>\n<h2>Muscle activations and EMG</h2>\n<div class=\"figure\">{activations}</div>\n</body></html>"
     );
     html
 }

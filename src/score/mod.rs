@@ -112,7 +112,7 @@ pub fn write_report(
     let t = table::score(human, models, map)?;
     let kin = figures::svg(human, models, map, table::Kind::Joint);
     let act = figures::svg(human, models, map, table::Kind::Muscle);
-    let html = figures::report_html(&t, &render::markdown(&t), &kin, &act);
+    let html = figures::report_html(&t, &render::html(&t), &kin, &act);
     let (kin_png, act_png) = (figures::png(&kin, 2.0)?, figures::png(&act, 2.0)?);
     extra.extend([
         ("kinematics.svg", kin.into_bytes()),

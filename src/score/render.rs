@@ -113,6 +113,48 @@ pub fn markdown(t: &ScoreTable) -> String {
         + "\n"
 }
 
+/// An HTML table in the paper's layout (for the report), best per row in bold.
+pub fn html(t: &ScoreTable) -> String {
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+    };
+    let mut out = String::from("<table>\n<thead><tr><th></th>");
+    for m in &t.models {
+        let _ = write!(out, "<th colspan=\"2\">{}</th>", esc(m));
+    }
+    out.push_str("</tr>\n<tr><th></th>");
+    out.push_str(&"<th>RMSE</th><th>r</th>".repeat(t.models.len()));
+    out.push_str("</tr></thead>\n<tbody>\n");
+    let st = Style {
+        sep: "</td><td>",
+        end: "</td></tr>",
+        bold: |s| format!("<b>{s}</b>"),
+    };
+    let n = t.models.len();
+    let mut inner = String::new();
+    body(t, &mut inner, &st, &|o: &mut String, title: &str| {
+        let _ = writeln!(
+            o,
+            "<tr><th colspan=\"{}\" class=\"section\">{}</th></tr>",
+            1 + 2 * n,
+            esc(title)
+        );
+    });
+    for l in inner.lines() {
+        if l.starts_with("<tr>") {
+            let _ = writeln!(out, "{l}");
+        } else {
+            // The channel label is the first field.
+            let (label, rest) = l.split_once("</td>").unwrap_or((l, ""));
+            let _ = writeln!(out, "<tr><td>{}</td>{rest}", esc(label));
+        }
+    }
+    out.push_str("</tbody>\n</table>\n");
+    out
+}
+
 /// LaTeX tabular in the paper's layout.
 pub fn latex(t: &ScoreTable) -> String {
     let esc = |s: &str| {
