@@ -56,8 +56,9 @@ struct RunArgs {
 #[derive(Subcommand)]
 enum Command {
     /// Score rollouts against a data set, with no simulation: CSV (bin, pct_gait, muscle
-    /// activations, coordinates in degrees), or OpenSim/SCONE .mot/.sto time series cut into
-    /// cycles at heel strikes from --grf. Writes results, tables, figures and report.html.
+    /// activations, coordinates in degrees), OpenSim/SCONE .mot/.sto time series cut into
+    /// cycles at heel strikes from --grf, or MuscleMimic/LocoMuJoCo trajectory .npz files (cut
+    /// at heel strikes from the kinematics). Writes results, tables, figures and report.html.
     Score {
         /// Human data set (schwartz2008).
         #[arg(long, default_value = "schwartz2008")]
@@ -77,9 +78,10 @@ enum Command {
         /// Column of --grf holding the vertical force.
         #[arg(long, default_value = "ground_force_vy")]
         grf_column: String,
-        /// For .mot/.sto rollouts: the speed bin the recording belongs to.
-        #[arg(long, default_value = "Free")]
-        bin: String,
+        /// The speed bin the rollouts belong to (.mot/.sto: default Free; .npz: default by each
+        /// gait cycle's speed).
+        #[arg(long)]
+        bin: Option<String>,
         /// Replace an existing output folder.
         #[arg(long)]
         force: bool,
@@ -104,13 +106,13 @@ fn run(args: Cli) -> Result<()> {
             bin,
             force,
         }) => {
-            let series = grf.map(|grf| score::SeriesOptions {
+            let series = score::SeriesOptions {
                 grf,
                 grf_column,
                 bin,
-            });
+            };
             let (table, files) =
-                score::score_files(&human, &model, map.as_deref(), series.as_ref(), &out, force)?;
+                score::score_files(&human, &model, map.as_deref(), Some(&series), &out, force)?;
             print!("{}", score::render::markdown(&table));
             for w in &table.warnings {
                 eprintln!("warning: {w}");

@@ -1,6 +1,8 @@
 //! Gait events and cycle normalisation: heel strikes from the vertical ground reaction force with
-//! a threshold and hysteresis, and resampling of a signal over one cycle to 101 points
-//! (0, 1, ..., 100 % of the cycle), the field's convention.
+//! a threshold and hysteresis, or from the kinematics when there is no force (Zeni, Richards and
+//! Higginson 2008: the heel is farthest ahead of the pelvis at heel strike); walking speed per
+//! cycle (the pelvis's forward travel over the stride time); and resampling of a signal over
+//! one cycle to 101 points (0, 1, ..., 100 % of the cycle), the field's convention.
 
 /// Heel-strike detection settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -38,6 +40,10 @@ pub enum GaitError {
         "{what}: no heel strike found (vertical force never rises through {threshold} N after being below it)"
     )]
     NoStrike { what: String, threshold: f64 },
+    #[error(
+        "{what}: no heel strike found (the heel never peaks ahead of the pelvis; is it a walk?)"
+    )]
+    NoKinematicStrike { what: String },
     #[error("{what}: value {index} is not finite")]
     NonFinite { what: String, index: usize },
 }
@@ -113,6 +119,67 @@ pub fn heel_strikes(
     Ok(valid)
 }
 
+/// Shortest stride a kinematic heel strike may end (s): a peak must be the largest within
+/// half of this on either side, which no walking or running stride undercuts.
+pub const MIN_STRIDE_S: f64 = 0.5;
+
+/// Heel-strike times (s) of one foot from kinematics, after Zeni et al. (2008): the local
+/// maxima of the heel's forward position relative to the pelvis (`heel_ahead`, m, along the
+/// direction of progression), each the largest within `MIN_STRIDE_S / 2` either side and above
+/// the signal's mean, its time refined by a parabola through the peak and its neighbours.
+pub fn heel_strikes_from_kinematics(
+    what: &str,
+    time: &[f64],
+    heel_ahead: &[f64],
+) -> Result<Vec<f64>, GaitError> {
+    check(what, time, heel_ahead)?;
+    let n = time.len();
+    if n < 3 {
+        return Err(GaitError::NoKinematicStrike { what: what.into() });
+    }
+    let dt = (time[n - 1] - time[0]) / (n - 1) as f64;
+    let half = ((0.5 * MIN_STRIDE_S / dt).round() as usize).max(1);
+    let mean = heel_ahead.iter().sum::<f64>() / n as f64;
+    let mut strikes = Vec::new();
+    // Peaks at the first or last sample are not observed maxima.
+    for k in 1..n - 1 {
+        let (lo, hi) = (k.saturating_sub(half), (k + half).min(n - 1));
+        let y = heel_ahead[k];
+        // Ties go to the first sample of a plateau.
+        let largest = (lo..=hi).all(|j| heel_ahead[j] < y || (heel_ahead[j] == y && j >= k));
+        if y > mean && largest && k > lo && k < hi {
+            let (a, b, c) = (heel_ahead[k - 1], y, heel_ahead[k + 1]);
+            let den = a - 2.0 * b + c;
+            let shift = if den < 0.0 { 0.5 * (a - c) / den } else { 0.0 };
+            strikes.push(time[k] + shift.clamp(-0.5, 0.5) * (time[k + 1] - time[k]));
+        }
+    }
+    if strikes.is_empty() {
+        return Err(GaitError::NoKinematicStrike { what: what.into() });
+    }
+    Ok(strikes)
+}
+
+/// Walking speed (m/s) over each cycle between consecutive `strikes`: the pelvis's forward
+/// travel (`pelvis_forward`, m, sampled at `time`, linearly interpolated) over the stride time.
+pub fn cycle_speeds(
+    what: &str,
+    time: &[f64],
+    pelvis_forward: &[f64],
+    strikes: &[f64],
+) -> Result<Vec<f64>, GaitError> {
+    check(what, time, pelvis_forward)?;
+    let at = |t: f64| {
+        let j = time.partition_point(|&x| x <= t).clamp(1, time.len() - 1);
+        let s = (t - time[j - 1]) / (time[j] - time[j - 1]);
+        pelvis_forward[j - 1] + s * (pelvis_forward[j] - pelvis_forward[j - 1])
+    };
+    Ok(strikes
+        .windows(2)
+        .map(|w| (at(w[1]) - at(w[0])) / (w[1] - w[0]))
+        .collect())
+}
+
 /// `y(t)` resampled at 101 points from `t0` to `t1` (0..100 % of the cycle), linearly.
 pub fn normalise_cycle(
     what: &str,
@@ -165,6 +232,32 @@ mod tests {
                 (ts - (0.2 + 1.1 * k as f64 + p)).abs() < 1e-5,
                 "strike {k}: {ts}"
             );
+        }
+    }
+
+    #[test]
+    fn kinematic_strikes_of_a_synthetic_heel_are_at_its_peaks() {
+        // Synthetic (named so): heel ahead of the pelvis as 0.3 cos(2 pi (t - t0) / T), so the
+        // peaks, the strikes, are at t0 + k T; sampled at 100 Hz off the peaks.
+        let (t0, stride) = (0.237, 1.08);
+        let t: Vec<f64> = (0..400).map(|i| i as f64 * 0.01).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&t| 0.3 * (2.0 * std::f64::consts::PI * (t - t0) / stride).cos())
+            .collect();
+        let s = heel_strikes_from_kinematics("synthetic", &t, &y).unwrap();
+        assert_eq!(s.len(), 4);
+        for (k, ts) in s.iter().enumerate() {
+            // A parabola through three samples of a cosine: within 0.1 ms of the peak.
+            assert!(
+                (ts - (t0 + stride * k as f64)).abs() < 1e-4,
+                "strike {k}: {ts}"
+            );
+        }
+        // A pelvis moving at 1.3 m/s: every cycle's speed is 1.3.
+        let pelvis: Vec<f64> = t.iter().map(|t| 0.5 + 1.3 * t).collect();
+        for v in cycle_speeds("synthetic", &t, &pelvis, &s).unwrap() {
+            assert!((v - 1.3).abs() < 1e-12, "{v}");
         }
     }
 

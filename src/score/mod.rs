@@ -10,6 +10,7 @@ pub mod map;
 pub mod metrics;
 pub mod render;
 pub mod rollout;
+pub mod rollout_npz;
 pub mod table;
 
 use std::path::{Path, PathBuf};
@@ -18,7 +19,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error(
-        "unknown data set `{0}` (built in: schwartz2008; falisse2019 and data-set TOML files are not built yet, issue #5)"
+        "unknown data set `{0}` (built in: schwartz2008, falisse2019; data-set TOML files are not built yet, issue #5)"
     )]
     Dataset(String),
     #[error(transparent)]
@@ -37,20 +38,24 @@ pub enum RunError {
     Raster(#[from] figures::RasterError),
     #[error("{0}: a time-series rollout needs --grf (heel strikes cut it into cycles) and --bin")]
     NeedsCycles(String),
+    #[error(transparent)]
+    Npz(#[from] rollout_npz::NpzRolloutError),
 }
 
-/// How to cut time-series rollouts (`.mot`, `.sto`) into gait cycles.
-#[derive(Debug, Clone)]
+/// How to cut time-series rollouts into gait cycles and bin them.
+#[derive(Debug, Clone, Default)]
 pub struct SeriesOptions {
-    /// A Storage file with the vertical GRF of the scored side.
-    pub grf: PathBuf,
+    /// A Storage file with the vertical GRF of the scored side (needed for `.mot`/`.sto`).
+    pub grf: Option<PathBuf>,
     pub grf_column: String,
-    /// The speed bin the recording belongs to.
-    pub bin: String,
+    /// The speed bin the recording belongs to (`.mot`/`.sto`: default Free; `.npz`: default by
+    /// each cycle's speed).
+    pub bin: Option<String>,
 }
 
 /// Scores rollout files against a data set and writes the output folder; returns the table and
-/// the files written. CSV rollouts carry their bins; `.mot`/`.sto` ones need `series`.
+/// the files written. CSV rollouts carry their bins; `.mot`/`.sto` ones need `series` with a
+/// GRF; trajectory `.npz` ones find their heel strikes and speeds from the kinematics.
 pub fn score_files(
     dataset: &str,
     rollouts: &[PathBuf],
@@ -70,30 +75,35 @@ pub fn score_files(
         Some(p) => map::ChannelMap::read(p)?,
         None => map::ChannelMap::builtin_for(dataset).expect("a built-in data set has a map"),
     };
-    let strikes = match series {
-        Some(o) => {
-            let g = opensim_convert::Storage::read(&o.grf).map_err(rollout::SeriesError::from)?;
-            let col = g.column(&o.grf_column).ok_or_else(|| RunError::Column {
-                path: o.grf.display().to_string(),
-                column: o.grf_column.clone(),
+    let grf = series.and_then(|o| o.grf.as_ref().map(|g| (g, &o.grf_column)));
+    let strikes = match grf {
+        Some((grf, column)) => {
+            let g = opensim_convert::Storage::read(grf).map_err(rollout::SeriesError::from)?;
+            let col = g.column(column).ok_or_else(|| RunError::Column {
+                path: grf.display().to_string(),
+                column: column.clone(),
             })?;
-            let what = format!("{} column {}", o.grf.display(), o.grf_column);
+            let what = format!("{} column {column}", grf.display());
             crate::emg::gait::heel_strikes(&what, &g.time, col, &Default::default())
                 .map_err(rollout::SeriesError::from)?
         }
         None => Vec::new(),
     };
+    let bin = series.and_then(|o| o.bin.as_deref());
     let mut models = Vec::new();
     for p in rollouts {
         let label = p
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let is_series = p.extension().is_some_and(|e| e == "mot" || e == "sto");
-        models.push(match (is_series, series) {
-            (false, _) => rollout::read_csv(p, &label, &map)?,
-            (true, Some(o)) => rollout::read_storage(p, &label, &map, &o.bin, &strikes)?,
-            (true, None) => return Err(RunError::NeedsCycles(p.display().to_string())),
+        let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
+        models.push(match (ext, grf) {
+            ("npz", _) => rollout_npz::read_npz(p, &label, &map, bin, &human)?,
+            ("mot" | "sto", Some(_)) => {
+                rollout::read_storage(p, &label, &map, bin.unwrap_or("Free"), &strikes)?
+            }
+            ("mot" | "sto", None) => return Err(RunError::NeedsCycles(p.display().to_string())),
+            _ => rollout::read_csv(p, &label, &map)?,
         });
     }
     write_report(&human, &models, &map, out, force, Vec::new())
