@@ -10,6 +10,12 @@ use musclebench::score::map::ChannelMap;
 /// Writes a synthetic rollout CSV: the human means (EMG normalised by each channel's peak over
 /// the bins, angles in degrees) plus `emg_offset` and `angle_offset_deg`.
 fn synthetic_rollout(path: &Path, emg_offset: f64, angle_offset_deg: f64) {
+    write_synthetic(path, &[(emg_offset, angle_offset_deg)], None);
+}
+
+/// The same with one cycle per (EMG, angle) offset pair and a `cycle` column when `only_bin`
+/// names the single bin to write (all bins, one unlabelled cycle, otherwise).
+fn write_synthetic(path: &Path, offsets: &[(f64, f64)], only_bin: Option<&str>) {
     let data = schwartz2008::load().unwrap();
     let map = ChannelMap::builtin_for("schwartz2008").unwrap();
     let mut cols: Vec<(String, String, bool)> = Vec::new(); // (column, channel, is_angle)
@@ -27,24 +33,38 @@ fn synthetic_rollout(path: &Path, emg_offset: f64, angle_offset_deg: f64) {
             .flat_map(|b| b.emg[ch].mean.iter().copied())
             .fold(f64::MIN, f64::max)
     };
-    let mut out = String::from("bin,pct_gait");
+    let mut out = String::from(if only_bin.is_some() {
+        "bin,cycle,pct_gait"
+    } else {
+        "bin,pct_gait"
+    });
     for (c, _, _) in &cols {
         out.push(',');
         out.push_str(c);
     }
     out.push('\n');
-    for b in &data.bins {
-        for k in 0..51 {
-            out.push_str(&format!("{},{}", b.name, 2 * k));
-            for (_, ch, angle) in &cols {
-                let v = if *angle {
-                    b.angles[ch].mean[k].to_degrees() + angle_offset_deg
-                } else {
-                    b.emg[ch].mean[k] / peak(ch) + emg_offset
-                };
-                out.push_str(&format!(",{v:?}"));
+    let bins = data
+        .bins
+        .iter()
+        .filter(|b| only_bin.is_none_or(|n| n == b.name));
+    for b in bins {
+        for (i, (emg_offset, angle_offset_deg)) in offsets.iter().enumerate() {
+            for k in 0..51 {
+                out.push_str(&b.name);
+                if only_bin.is_some() {
+                    out.push_str(&format!(",c{i}"));
+                }
+                out.push_str(&format!(",{}", 2 * k));
+                for (_, ch, angle) in &cols {
+                    let v = if *angle {
+                        b.angles[ch].mean[k].to_degrees() + angle_offset_deg
+                    } else {
+                        b.emg[ch].mean[k] / peak(ch) + emg_offset
+                    };
+                    out.push_str(&format!(",{v:?}"));
+                }
+                out.push('\n');
             }
-            out.push('\n');
         }
     }
     std::fs::write(path, out).unwrap();
@@ -318,5 +338,60 @@ fn the_report_renders_in_headless_chromium_with_its_figures() {
         blue as f64 > 1e-3 * pixels.len() as f64 && ink as f64 > 5e-3 * pixels.len() as f64,
         "{blue} blue and {ink} inked pixels of {}",
         pixels.len()
+    );
+}
+
+#[test]
+fn csv_cycles_give_their_mean_and_bootstrap_intervals_in_closed_form() {
+    // Two cycles in the Free bin, the human means plus and minus (0.1, 4 deg): their mean is
+    // the human's (RMSE 0). Resampling two cycles gives their mean (RMSE 0) or one of them
+    // twice (RMSE = the offset), each with probability 1/2, so the 95% interval is [0, offset];
+    // a constant offset keeps the shape, so r is 1 throughout.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synthetic_two_cycles.csv");
+    write_synthetic(&path, &[(0.1, 4.0), (-0.1, -4.0)], Some("Free"));
+    let out = dir.path().join("scores");
+    let (t, _) =
+        musclebench::score::score_files("schwartz2008", &[path], None, None, &out, false).unwrap();
+    for row in t.rows.iter().filter(|r| r.pooled[0].n > 0) {
+        let want = if row.kind == musclebench::score::table::Kind::Joint {
+            4.0
+        } else {
+            0.1
+        };
+        assert_eq!(row.pooled[0].n, 51, "{}", row.channel);
+        assert!(row.pooled[0].rmse.unwrap() < 1e-9, "{}", row.channel);
+        let u = row.intervals[0].unwrap();
+        assert_eq!(u.cycles, 2);
+        assert!(u.rmse.lo.abs() < 1e-9, "{}: {:?}", row.channel, u.rmse);
+        assert!(
+            (u.rmse.hi - want).abs() < 1e-9,
+            "{}: {:?}",
+            row.channel,
+            u.rmse
+        );
+        let r = u.r.unwrap();
+        assert!((r.lo - 1.0).abs() < 1e-12 && (r.hi - 1.0).abs() < 1e-12);
+    }
+    // Cycles on different percent grids are refused, with the line.
+    let bad = dir.path().join("synthetic_bad_grid.csv");
+    std::fs::write(
+        &bad,
+        "bin,cycle,pct_gait,knee_angle_r\nFree,a,0,1\nFree,a,100,2\nFree,b,0,1\nFree,b,50,2\n",
+    )
+    .unwrap();
+    let e = musclebench::score::score_files(
+        "schwartz2008",
+        &[bad],
+        None,
+        None,
+        &dir.path().join("x"),
+        false,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("synthetic_bad_grid.csv:4:") && e.contains("cycle `b`"),
+        "{e}"
     );
 }

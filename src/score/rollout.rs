@@ -1,7 +1,8 @@
 //! Model rollouts to score, from CSV: columns `bin` (speed-bin name, as the data set names
-//! them), `pct_gait` (0..100), then one column per model output, named as in the model:
-//! activations (0..1) under muscle names, joint angles in degrees under coordinate names
-//! (those the channel map lists). Rows of a bin are in cycle order.
+//! them), `pct_gait` (0..100), optionally `cycle` (a label per gait cycle: the bin's waveform is
+//! then the mean of its cycles, and the cycles give bootstrap intervals), then one column per
+//! model output, named as in the model: activations (0..1) under muscle names, joint angles in
+//! degrees under coordinate names (those the channel map lists). Rows of a cycle are in order.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -11,17 +12,41 @@ use super::table::{Rollout, Waveforms};
 use crate::io::IoError;
 use crate::io::csv::Table;
 
+/// One cycle's rows: the percent points and each column's values.
+#[derive(Default)]
+struct CsvCycle {
+    pct_gait: Vec<f64>,
+    series: BTreeMap<String, Vec<f64>>,
+    /// CSV line of the cycle's first row.
+    line: usize,
+}
+
 /// Reads a rollout CSV; `label` names the model in the tables.
 pub fn read_csv(path: &Path, label: &str, map: &ChannelMap) -> Result<Rollout, IoError> {
     let t = Table::read(path)?;
     let (bin_c, pct_c) = (t.column_index("bin")?, t.column_index("pct_gait")?);
+    let cycle_c = t.headers.iter().position(|h| h == "cycle");
     let coordinates: Vec<&str> = map.joints.values().map(|j| j.coordinate.as_str()).collect();
-    let mut bins: BTreeMap<String, Waveforms> = BTreeMap::new();
+    // bin -> cycles in file order (one unlabelled cycle without a `cycle` column).
+    let mut bins: BTreeMap<String, Vec<(String, CsvCycle)>> = BTreeMap::new();
     for r in 0..t.rows.len() {
-        let w = bins.entry(t.rows[r][bin_c].clone()).or_default();
+        let cycles = bins.entry(t.rows[r][bin_c].clone()).or_default();
+        let id = cycle_c.map(|c| t.rows[r][c].clone()).unwrap_or_default();
+        let k = match cycles.iter().position(|(c, _)| *c == id) {
+            Some(k) => k,
+            None => {
+                let fresh = CsvCycle {
+                    line: r + 2,
+                    ..CsvCycle::default()
+                };
+                cycles.push((id, fresh));
+                cycles.len() - 1
+            }
+        };
+        let w = &mut cycles[k].1;
         w.pct_gait.push(t.number(r, pct_c)?);
         for (c, name) in t.headers.iter().enumerate() {
-            if c == bin_c || c == pct_c {
+            if c == bin_c || c == pct_c || Some(c) == cycle_c {
                 continue;
             }
             let v = t.number(r, c)?;
@@ -40,9 +65,53 @@ pub fn read_csv(path: &Path, label: &str, map: &ChannelMap) -> Result<Rollout, I
             w.series.entry(name.clone()).or_default().push(v);
         }
     }
+    let mut out = BTreeMap::new();
+    for (bin, cycles) in bins {
+        let first = &cycles[0].1;
+        if let Some((id, c)) = cycles.iter().find(|(_, c)| c.pct_gait != first.pct_gait) {
+            return Err(IoError::Parse {
+                path: path.to_path_buf(),
+                line: c.line,
+                message: format!(
+                    "bin `{bin}`, cycle `{id}`: its pct_gait points differ from the bin's first cycle's"
+                ),
+            });
+        }
+        let n = cycles.len() as f64;
+        let series = first
+            .series
+            .keys()
+            .map(|name| {
+                let mean = (0..first.pct_gait.len())
+                    .map(|k| cycles.iter().map(|(_, c)| c.series[name][k]).sum::<f64>() / n)
+                    .collect();
+                (name.clone(), mean)
+            })
+            .collect();
+        let per_cycle = if cycle_c.is_some() {
+            first
+                .series
+                .keys()
+                .map(|name| {
+                    let each = cycles.iter().map(|(_, c)| c.series[name].clone()).collect();
+                    (name.clone(), each)
+                })
+                .collect()
+        } else {
+            BTreeMap::new()
+        };
+        out.insert(
+            bin,
+            Waveforms {
+                pct_gait: first.pct_gait.clone(),
+                series,
+                cycles: per_cycle,
+            },
+        );
+    }
     Ok(Rollout {
         label: label.to_owned(),
-        bins,
+        bins: out,
     })
 }
 
