@@ -60,7 +60,7 @@ enum Command {
     /// cycles at heel strikes from --grf, or MuscleMimic/LocoMuJoCo trajectory .npz files (cut
     /// at heel strikes from the kinematics). Writes results, tables, figures and report.html.
     Score {
-        /// Human data set (schwartz2008).
+        /// Human data set: schwartz2008, falisse2019, or a user data set .toml.
         #[arg(long, default_value = "schwartz2008")]
         human: String,
         /// Rollout files, one per model.

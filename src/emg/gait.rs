@@ -180,6 +180,16 @@ pub fn cycle_speeds(
         .collect())
 }
 
+/// The strikes inside the span of `time` (a recording's first to last sample).
+pub fn strikes_within(strikes: &[f64], time: &[f64]) -> Vec<f64> {
+    let (t0, t1) = (time[0], time[time.len() - 1]);
+    strikes
+        .iter()
+        .copied()
+        .filter(|&t| t >= t0 && t <= t1)
+        .collect()
+}
+
 /// `y(t)` resampled at 101 points from `t0` to `t1` (0..100 % of the cycle), linearly.
 pub fn normalise_cycle(
     what: &str,

@@ -1,6 +1,8 @@
-//! Signals: EMG envelopes (`filter`, `envelope`) and gait events and cycles (`gait`). This stage
+//! Signals: EMG envelopes (`filter`, `envelope`), gait events and cycles (`gait`), and user data
+//! sets built from them (`dataset`). This stage
 //! never runs a simulation: it prepares what `score` judges.
 
+pub mod dataset;
 pub mod envelope;
 pub mod filter;
 pub mod gait;

@@ -18,10 +18,10 @@ use std::path::{Path, PathBuf};
 /// Errors of a scoring run.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error(
-        "unknown data set `{0}` (built in: schwartz2008, falisse2019; data-set TOML files are not built yet, issue #5)"
-    )]
+    #[error("unknown data set `{0}` (built in: schwartz2008, falisse2019; or a data-set .toml)")]
     Dataset(String),
+    #[error(transparent)]
+    User(#[from] crate::emg::dataset::DatasetError),
     #[error(transparent)]
     Schwartz(#[from] crate::io::schwartz2008::SchwartzError),
     #[error(transparent)]
@@ -64,16 +64,25 @@ pub fn score_files(
     out: &Path,
     force: bool,
 ) -> Result<(table::ScoreTable, Vec<PathBuf>), RunError> {
+    let mut user_map = None;
     let human: Vec<crate::io::gaitdata::SpeedBin> = match dataset {
         "schwartz2008" => crate::io::schwartz2008::load()?.bins,
         "falisse2019" => {
             vec![crate::io::falisse2019::read(&crate::io::falisse2019::default_path())?.bin]
         }
+        toml if toml.ends_with(".toml") => {
+            let d = crate::emg::dataset::load(Path::new(toml))?;
+            user_map = d.map;
+            d.bins
+        }
         other => return Err(RunError::Dataset(other.to_owned())),
     };
-    let map = match map_file {
-        Some(p) => map::ChannelMap::read(p)?,
-        None => map::ChannelMap::builtin_for(dataset).expect("a built-in data set has a map"),
+    let map = match (map_file, user_map.as_deref()) {
+        (Some(p), _) | (None, Some(p)) => map::ChannelMap::read(p)?,
+        // A user data set names its channels as Schwartz 2008 does unless it brings a map.
+        (None, None) => map::ChannelMap::builtin_for(dataset)
+            .or_else(|| map::ChannelMap::builtin_for("schwartz2008"))
+            .expect("a built-in data set has a map"),
     };
     let grf = series.and_then(|o| o.grf.as_ref().map(|g| (g, &o.grf_column)));
     let strikes = match grf {

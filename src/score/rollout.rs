@@ -157,12 +157,7 @@ pub fn read_storage(
     use crate::emg::gait::normalise_cycle;
     let s = opensim_convert::Storage::read(path)?;
     let shown = path.display().to_string();
-    let (t0, t1) = (s.time[0], s.time[s.time.len() - 1]);
-    let inside: Vec<f64> = strikes
-        .iter()
-        .copied()
-        .filter(|&t| t >= t0 && t <= t1)
-        .collect();
+    let inside = crate::emg::gait::strikes_within(strikes, &s.time);
     if inside.len() < 2 {
         return Err(SeriesError::NoCycle {
             path: shown,
