@@ -33,7 +33,8 @@ pub struct Trc {
     pub positions: Vec<Vec<[f64; 3]>>,
 }
 
-fn unit_scale(units: &str) -> Option<f64> {
+/// Metres per unit of a length unit (`m`, `cm`, `mm`), as motion-capture files name them.
+pub fn unit_scale(units: &str) -> Option<f64> {
     match units.trim() {
         "m" => Some(1.0),
         "cm" => Some(0.01),

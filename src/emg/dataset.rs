@@ -2,12 +2,14 @@
 //! benchmark's human side, speed bins of gait-cycle means and SDs at 101 points.
 //!
 //! Per trial: right heel strikes from the vertical GRF (threshold and hysteresis, [`gait`]) or
-//! given as times; joint angles from an OpenSim IK `.mot`/`.sto` (`inDegrees` decides the unit,
+//! given as times (GRF from a Storage file, a CSV or a C3D's analog channel), or from markers
+//! (.trc, .c3d) by the kinematics ([`gait::heel_strikes_from_kinematics`]); joint angles from an OpenSim IK `.mot`/`.sto` (`inDegrees` decides the unit,
 //! a sign per channel turns the file's convention into the data set's); EMG from a `.sto`,
-//! `.mot` or `.csv` (with a `time` column), raw (envelope by [`envelope`]: DC removal, 20-450 Hz
+//! `.mot`, `.csv` (with a `time` column) or `.c3d` (analog channels), raw (envelope by [`envelope`]: DC removal, 20-450 Hz
 //! band-pass, rectification, 6 Hz low-pass) or already an envelope, optionally shifted by an
 //! electromechanical delay, divided by MVC values when given. Each cycle goes to the trial's
-//! `bin`, or by the trial's `speed` (m/s) to the `[bins]` range holding it. EMG without MVC
+//! `bin`, or by the trial's `speed` (m/s; from the markers' pelvis travel when not given) to the
+//! `[bins]` range holding it. EMG without MVC
 //! values is normalised per channel by the peak of its mean cycle over the whole data set.
 //!
 //! ```toml
@@ -20,7 +22,8 @@
 //! [[trial]]
 //! ik = "walk_IK.mot"
 //! emg = "walk_emg.csv"      # optional; emg_kind = "raw" (default) or "envelope"
-//! grf = "walk_grf.mot"      # or strikes = [0.61, 1.85]; grf_column = "ground_force_vy"
+//! grf = "walk_grf.mot"      # or strikes = [0.61, 1.85]; grf_column = "ground_force_vy",
+//!                           # grf_sign = -1.0 for a plate that measures -Fz
 //! speed = 1.3               # or bin = "Free"
 //! ```
 
@@ -84,9 +87,95 @@ struct Trial {
     grf: Option<PathBuf>,
     #[serde(default = "vy")]
     grf_column: String,
+    /// Multiplies the GRF column into an upward force (C3D plates often measure -Fz).
+    #[serde(default = "one")]
+    grf_sign: f64,
     strikes: Option<Vec<f64>>,
+    /// Markers (.trc or .c3d) for heel strikes from the kinematics when there is no GRF.
+    markers: Option<PathBuf>,
+    /// The scored (right) heel marker, and the pelvis markers whose mean is the pelvis.
+    heel: Option<String>,
+    #[serde(default)]
+    pelvis: Vec<String>,
+    /// The lab axis the subject walks along (default: the pelvis's travel; needed on a
+    /// treadmill).
+    forward: Option<[f64; 3]>,
     speed: Option<f64>,
     bin: Option<String>,
+}
+
+/// Right heel strikes from marker trajectories (Zeni et al. 2008), and the mean walking speed
+/// over the cycles (m/s; near zero on a treadmill).
+fn marker_strikes(trial: &Trial, path: &Path) -> Result<(Vec<f64>, f64), String> {
+    // Marker name -> positions, over `time`.
+    let (time, markers): (Vec<f64>, BTreeMap<String, Vec<[f64; 3]>>) = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("c3d"))
+    {
+        let c = crate::io::c3d::C3dFile::read(path).map_err(|e| e.to_string())?;
+        (
+            c.marker_time,
+            c.markers.into_iter().zip(c.marker_positions).collect(),
+        )
+    } else {
+        let c = opensim_convert::Trc::read(path).map_err(|e| e.to_string())?;
+        (c.time, c.markers.into_iter().zip(c.positions).collect())
+    };
+    let get = |m: &str| markers.get(m).cloned();
+    let heel_name = trial.heel.as_deref().ok_or("give the `heel` marker")?;
+    let heel = get(heel_name).ok_or(format!("no marker `{heel_name}`"))?;
+    if trial.pelvis.is_empty() {
+        return Err("give the `pelvis` markers".into());
+    }
+    let pelvis_markers = trial
+        .pelvis
+        .iter()
+        .map(|m| get(m).ok_or(format!("no marker `{m}`")))
+        .collect::<Result<Vec<_>, _>>()?;
+    let n = pelvis_markers.len() as f64;
+    let pelvis: Vec<[f64; 3]> = (0..time.len())
+        .map(|f| {
+            let mut p = [0.0; 3];
+            for m in &pelvis_markers {
+                (0..3).for_each(|k| p[k] += m[f][k] / n);
+            }
+            p
+        })
+        .collect();
+    let forward = match trial.forward {
+        Some(f) => f,
+        None => {
+            let (a, b) = (pelvis[0], pelvis[pelvis.len() - 1]);
+            let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let travel = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if travel.is_nan() || travel < 0.1 {
+                return Err(format!(
+                    "the pelvis travels {travel:.3} m (a treadmill?): give `forward`, the lab axis of walking"
+                ));
+            }
+            d.map(|x| x / travel)
+        }
+    };
+    let norm = forward.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let along = |p: &[f64; 3]| (0..3).map(|k| p[k] * forward[k] / norm).sum::<f64>();
+    let ahead: Vec<f64> = heel
+        .iter()
+        .zip(&pelvis)
+        .map(|(h, p)| along(h) - along(p))
+        .collect();
+    if let Some(k) = ahead.iter().position(|v| !v.is_finite()) {
+        return Err(format!(
+            "frame {}: a heel or pelvis marker is missing",
+            k + 1
+        ));
+    }
+    let strikes =
+        gait::heel_strikes_from_kinematics(heel_name, &time, &ahead).map_err(|e| e.to_string())?;
+    let progress: Vec<f64> = pelvis.iter().map(along).collect();
+    let speeds =
+        gait::cycle_speeds(heel_name, &time, &progress, &strikes).map_err(|e| e.to_string())?;
+    let speed = speeds.iter().sum::<f64>() / speeds.len().max(1) as f64;
+    Ok((strikes, speed))
 }
 
 fn raw() -> String {
@@ -114,6 +203,18 @@ struct Series {
 }
 
 fn read_series(path: &Path) -> Result<Series, String> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("c3d"))
+    {
+        let c = crate::io::c3d::C3dFile::read(path).map_err(|e| e.to_string())?;
+        return Ok(Series {
+            time: c.analog_time,
+            labels: c.analog_labels,
+            columns: c.analog,
+            degrees: None,
+        });
+    }
     if path.extension().is_some_and(|e| e == "csv") {
         let t = crate::io::csv::Table::read(path).map_err(|e| e.to_string())?;
         let time = t.numbers("time").map_err(|e| e.to_string())?;
@@ -185,7 +286,15 @@ pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
     for (i, trial) in f.trial.iter().enumerate() {
         let which = format!("trial {}", i + 1);
         let tbad = |m: String| bad(path, format!("{which}: {m}"));
-        let bin = match (&trial.bin, trial.speed) {
+        let from_markers = match (&trial.strikes, &trial.grf, &trial.markers) {
+            (None, None, Some(m)) => {
+                let m = dir.join(m);
+                Some(marker_strikes(trial, &m).map_err(|e| bad(&m, e))?)
+            }
+            _ => None,
+        };
+        let speed = trial.speed.or(from_markers.as_ref().map(|m| m.1));
+        let bin = match (&trial.bin, speed) {
             (Some(b), _) => b.clone(),
             (None, Some(v)) => f
                 .bins
@@ -196,6 +305,7 @@ pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
             (None, None) => return Err(tbad("give `bin` or `speed`".into())),
         };
         let strikes = match (&trial.strikes, &trial.grf) {
+            _ if from_markers.is_some() => from_markers.map(|m| m.0).unwrap_or_default(),
             (Some(s), _) => s.clone(),
             (None, Some(g)) => {
                 let g = dir.join(g);
@@ -203,10 +313,11 @@ pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
                 let fz = s
                     .column(&trial.grf_column)
                     .ok_or_else(|| bad(&g, format!("no column `{}`", trial.grf_column)))?;
-                gait::heel_strikes(&trial.grf_column, &s.time, fz, &StrikeSettings::default())
+                let fz: Vec<f64> = fz.iter().map(|v| v * trial.grf_sign).collect();
+                gait::heel_strikes(&trial.grf_column, &s.time, &fz, &StrikeSettings::default())
                     .map_err(|e| bad(&g, e.to_string()))?
             }
-            (None, None) => return Err(tbad("give `grf` or `strikes`".into())),
+            (None, None) => return Err(tbad("give `grf`, `strikes` or `markers`".into())),
         };
         if strikes.len() < 2 {
             return Err(tbad(format!(

@@ -2,6 +2,7 @@
 //! temporary file beside the target, then rename, and never replace an existing file unless
 //! asked to.
 
+pub mod c3d;
 pub mod csv;
 pub mod falisse2019;
 pub mod gaitdata;
