@@ -217,10 +217,27 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
     }
     let mut stages = Vec::new();
     let t0 = Instant::now();
-    let human: Vec<SpeedBin> = match options.dataset.as_str() {
-        "schwartz2008" => crate::io::schwartz2008::load().map_err(|e| BenchmarkError::Invalid(e.to_string()))?.bins,
-        "falisse2019" => return Err(BenchmarkError::Invalid("falisse2019 records no walking speed or cadence, so it cannot be walked yet; use schwartz2008".into())),
-        other => return Err(BenchmarkError::Invalid(format!("unknown data set `{other}` (schwartz2008)"))),
+    let invalid = |e: &dyn std::fmt::Display| BenchmarkError::Invalid(e.to_string());
+    // The bins scored against, and the bins walked (Falisse's walk borrows Schwartz's timing:
+    // its export has no speed or cadence; see `retarget::dataset_bin`).
+    let (human, walked): (Vec<SpeedBin>, Vec<SpeedBin>) = match options.dataset.as_str() {
+        "schwartz2008" => {
+            let bins = crate::io::schwartz2008::load()
+                .map_err(|e| invalid(&e))?
+                .bins;
+            (bins.clone(), bins)
+        }
+        "falisse2019" => {
+            let path = crate::io::falisse2019::default_path();
+            let data = crate::io::falisse2019::read(&path).map_err(|e| invalid(&e))?;
+            let walk = retarget::dataset_bin("falisse2019").map_err(|e| invalid(&e))?;
+            (vec![data.bin], vec![walk])
+        }
+        other => {
+            return Err(BenchmarkError::Invalid(format!(
+                "unknown data set `{other}` (schwartz2008, falisse2019)"
+            )));
+        }
     };
     let human: Vec<SpeedBin> = match &options.bins {
         None => human,
@@ -241,6 +258,10 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
                 .collect()
         }
     };
+    let walked: Vec<SpeedBin> = walked
+        .into_iter()
+        .filter(|w| human.iter().any(|h| h.name == w.name))
+        .collect();
     let map = ChannelMap::builtin_for(&options.dataset).expect("built-in map");
     let source = Model::from_file(crate::models::resolve(&options.source)?)?;
     let mut models = Vec::new();
@@ -266,7 +287,7 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
             let r = retarget::walk_reference(
                 &source,
                 &models[m].1,
-                &human[b],
+                &walked[b],
                 options.cycles,
                 options.frames_per_cycle,
                 &weights,

@@ -74,6 +74,43 @@ fn one_bin_runs_end_to_end_with_finite_scores_and_the_same_bytes_twice() {
 }
 
 #[test]
+fn falisse2019_walks_its_own_angles_and_scores_its_emg() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Options {
+        dataset: "falisse2019".into(),
+        models: vec!["mm240-2d".into()],
+        pipelines: vec![Pipeline::Rigid],
+        cycles: 2,
+        out: dir.path().join("falisse"),
+        ..Options::default()
+    };
+    let out = benchmark::run(&o, &|_| {}).unwrap();
+    assert_eq!(out.table.bins, ["Natural"]);
+    let kind = |r: &musclebench::score::table::Row| r.kind;
+    // The walk is built from the data's own sagittal means, so MM240-2D replays them: within
+    // the 1.5 degrees the retargeting test allows.
+    for row in out
+        .table
+        .rows
+        .iter()
+        .filter(|r| kind(r) == musclebench::score::table::Kind::Joint)
+    {
+        let rmse = row.pooled[0].rmse.unwrap();
+        assert!(rmse < 1.5, "{}: {rmse} deg", row.channel);
+    }
+    // Its 14 EMG channels are all mapped and scored.
+    let emg = out
+        .table
+        .rows
+        .iter()
+        .filter(|r| {
+            kind(r) == musclebench::score::table::Kind::Muscle && r.pooled[0].rmse.is_some()
+        })
+        .count();
+    assert_eq!(emg, 14, "EMG channels scored");
+}
+
+#[test]
 fn muscle_torques_reproduce_libmujocos_inverse_dynamics_when_the_muscles_can() {
     // The synthetic arm: a shoulder and an elbow muscle, both flexors. A slow flexion that
     // needs positive (flexing) torques at both joints, which the muscles can supply.

@@ -23,7 +23,8 @@ struct Cli {
 
 #[derive(Args)]
 struct RunArgs {
-    /// Data set: schwartz2008 (default), falisse2019, or a data set TOML.
+    /// Data set walked and scored: schwartz2008 (default) or falisse2019 (a user data set TOML
+    /// is scored with `compare score --human`, not walked).
     #[arg(long, default_value = "schwartz2008")]
     dataset: String,
     /// Models, comma-separated.
