@@ -303,24 +303,31 @@ fn the_report_renders_in_headless_chromium_with_its_figures() {
     let out = dir.path().join("scores");
     musclebench::score::score_files("schwartz2008", &[rollout], None, None, &out, false).unwrap();
     let shot = dir.path().join("report.png");
-    let status = Command::new(&browser)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--hide-scrollbars",
-            "--window-size=1000,2400",
-            &format!("--screenshot={}", shot.display()),
-            &format!("file://{}", out.join("report.html").display()),
-        ])
-        .env("HOME", dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        status.status.success() && shot.is_file(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    // Containers give Chromium a small /dev/shm and no crash handler; a crash at start-up is
+    // the browser's, so it gets three tries.
+    let mut log = String::new();
+    for _ in 0..3 {
+        let status = Command::new(&browser)
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-dev-shm-usage",
+                "--disable-crash-reporter",
+                "--hide-scrollbars",
+                "--window-size=1000,2400",
+                &format!("--screenshot={}", shot.display()),
+                &format!("file://{}", out.join("report.html").display()),
+            ])
+            .env("HOME", dir.path())
+            .output()
+            .unwrap();
+        if status.status.success() && shot.is_file() {
+            break;
+        }
+        log = String::from_utf8_lossy(&status.stderr).into_owned();
+    }
+    assert!(shot.is_file(), "{log}");
     let png = resvg::tiny_skia::Pixmap::load_png(&shot).unwrap();
     assert_eq!((png.width(), png.height()), (1000, 2400));
     // The figures draw the speed bins in blues (text is black on white): a page whose SVGs
