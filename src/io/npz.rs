@@ -246,6 +246,41 @@ impl NpyArray {
     }
 }
 
+/// A trajectory's frame rate (`frequency`, Hz) and its clips as frame ranges (`split_points`:
+/// each clip's first frame, then the total; one clip when absent), for `frames` frames.
+pub fn trajectory_clips(
+    arrays: &BTreeMap<String, NpyArray>,
+    frames: usize,
+) -> Result<(f64, Vec<std::ops::Range<usize>>), String> {
+    let fps = arrays
+        .get("frequency")
+        .ok_or("no `frequency` array (not a trajectory .npz)")?
+        .to_f64()
+        .and_then(|v| v.first().copied())
+        .unwrap_or(f64::NAN);
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(format!("frequency {fps} is not a rate in Hz"));
+    }
+    let splits: Vec<usize> = match arrays.get("split_points") {
+        Some(s) => s
+            .to_f64()
+            .ok_or("`split_points` is not numeric")?
+            .iter()
+            .map(|&x| x as usize)
+            .collect(),
+        None => vec![0, frames],
+    };
+    if splits.len() < 2
+        || splits.windows(2).any(|w| w[0] >= w[1])
+        || splits[splits.len() - 1] > frames
+    {
+        return Err(format!(
+            "split_points {splits:?} do not cut {frames} frames into clips"
+        ));
+    }
+    Ok((fps, splits.windows(2).map(|w| w[0]..w[1]).collect()))
+}
+
 /// Writes an `.npz` (stored members `NAME.npy`, as `np.savez`) atomically.
 pub fn write(path: &Path, arrays: &[(&str, NpyArray)], overwrite: bool) -> Result<(), IoError> {
     let mut buf = std::io::Cursor::new(Vec::new());

@@ -58,13 +58,6 @@ pub fn npz_clips(
             .ok_or_else(|| data_err(path, format!("`{key}` is not numeric")))
     };
     let (xpos, xmat) = (numbers("site_xpos")?, numbers("site_xmat")?);
-    let fps = numbers("frequency")?.first().copied().unwrap_or(f64::NAN);
-    if !(fps.is_finite() && fps > 0.0) {
-        return Err(data_err(
-            path,
-            format!("frequency {fps} is not a rate in Hz"),
-        ));
-    }
     let ns = names.len();
     let t = xpos.len() / (3 * ns).max(1);
     if ns == 0 || xpos.len() != 3 * ns * t || xmat.len() != 9 * ns * t {
@@ -92,26 +85,11 @@ pub fn npz_clips(
         .keys()
         .map(|w| names.iter().position(|n| n == w).expect("checked"))
         .collect();
-    let mut splits: Vec<usize> = match a.get("split_points") {
-        Some(s) => s
-            .to_f64()
-            .ok_or_else(|| data_err(path, "`split_points` is not numeric"))?
-            .iter()
-            .map(|&x| x as usize)
-            .collect(),
-        None => vec![0, t],
-    };
-    if splits.len() < 2 || splits.windows(2).any(|w| w[0] >= w[1]) || splits[splits.len() - 1] > t {
-        return Err(data_err(
-            path,
-            format!("split_points {splits:?} do not cut {t} frames into clips"),
-        ));
-    }
-    splits.dedup();
+    let (fps, ranges) = crate::io::npz::trajectory_clips(&a, t).map_err(|m| data_err(path, m))?;
     let mut clips = Vec::new();
-    for (c, w) in splits.windows(2).enumerate() {
-        let mut frames = Vec::with_capacity(w[1] - w[0]);
-        for f in w[0]..w[1] {
+    for (c, range) in ranges.into_iter().enumerate() {
+        let mut frames = Vec::with_capacity(range.len());
+        for f in range {
             let mut row = Vec::with_capacity(cols.len());
             for (&s, name) in cols.iter().zip(weights.keys()) {
                 let p = &xpos[3 * (f * ns + s)..3 * (f * ns + s) + 3];

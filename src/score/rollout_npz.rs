@@ -68,10 +68,6 @@ pub fn read_npz(
     let types = numbers("jnt_type")?;
     let bodies = strings(get("body_names")?, "body_names")?;
     let (qpos, xpos) = (numbers("qpos")?, numbers("xpos")?);
-    let fps = numbers("frequency")?.first().copied().unwrap_or(f64::NAN);
-    if !(fps.is_finite() && fps > 0.0) {
-        return Err(bad(format!("frequency {fps} is not a rate in Hz")));
-    }
     if types.len() != joints.len() {
         return Err(bad(format!(
             "{} joint types for {} joint names",
@@ -126,23 +122,15 @@ pub fn read_npz(
             "none of the mapped coordinates is a hinge of the trajectory".into(),
         ));
     }
-    let splits: Vec<usize> = match a.get("split_points").and_then(NpyArray::to_f64) {
-        Some(s) => s.iter().map(|&x| x as usize).collect(),
-        None => vec![0, t],
-    };
-    if splits.len() < 2 || splits.windows(2).any(|w| w[0] >= w[1]) || splits[splits.len() - 1] > t {
-        return Err(bad(format!(
-            "split_points {splits:?} do not cut {t} frames"
-        )));
-    }
+    let (fps, ranges) = crate::io::npz::trajectory_clips(&a, t).map_err(bad)?;
     let bin_speeds: Vec<(String, f64)> = human
         .iter()
         .filter_map(|b| b.gait.map(|g| (b.name.clone(), g.speed)))
         .collect();
     // bin -> (coordinate -> cycles)
     let mut cycles: BTreeMap<String, BTreeMap<String, Vec<Vec<f64>>>> = BTreeMap::new();
-    for (c, w) in splits.windows(2).enumerate() {
-        let frames: Vec<usize> = (w[0]..w[1]).collect();
+    for (c, range) in ranges.into_iter().enumerate() {
+        let frames: Vec<usize> = range.collect();
         let what = format!("{shown} clip {}", c + 1);
         let time: Vec<f64> = frames.iter().map(|&f| f as f64 / fps).collect();
         let (p0, p1) = (
