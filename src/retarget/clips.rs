@@ -71,20 +71,25 @@ pub fn is_recorded(motion: &str) -> bool {
 
 fn jobs(req: &Request, notes: &mut Vec<String>) -> Result<Vec<Job>, RetargetError> {
     let mut jobs = Vec::new();
+    // The coordinate and marker maps are read once, for every motion that needs them.
+    let (mut coordinate_map, mut marker_map) = (None, None);
     for motion in req.motions {
         let path = PathBuf::from(motion);
         if has_ext(motion, &["mot", "sto"]) {
             let storage = opensim_convert::Storage::read(&path)?;
-            let map = match req.coordinates {
-                Some(p) => {
-                    let text = std::fs::read_to_string(p)
-                        .map_err(|e| RetargetError::Data(format!("{}: {e}", p.display())))?;
-                    source::read_map(&text, &p.display().to_string())?
-                }
-                None => source::read_map(source::OPENSIM_COORDINATES, "built-in OpenSim map")?,
-            };
+            if coordinate_map.is_none() {
+                coordinate_map = Some(match req.coordinates {
+                    Some(p) => {
+                        let text = std::fs::read_to_string(p)
+                            .map_err(|e| RetargetError::Data(format!("{}: {e}", p.display())))?;
+                        source::read_map(&text, &p.display().to_string())?
+                    }
+                    None => source::read_map(source::OPENSIM_COORDINATES, "built-in OpenSim map")?,
+                });
+            }
+            let map = coordinate_map.as_ref().expect("read above");
             let (fps, poses) =
-                source::mot_poses(req.source, &storage, motion, &map, req.ignore_missing)?;
+                source::mot_poses(req.source, &storage, motion, map, req.ignore_missing)?;
             jobs.push(Job::Poses {
                 label: motion.clone(),
                 poses,
@@ -103,12 +108,15 @@ fn jobs(req: &Request, notes: &mut Vec<String>) -> Result<Vec<Job>, RetargetErro
                     "{motion}: a .trc needs a marker map (--markers MODEL.osim or MAP.toml)"
                 ))
             })?;
-            let map = sites::read_marker_map(map_path)?;
+            if marker_map.is_none() {
+                marker_map = Some(sites::read_marker_map(map_path)?);
+            }
+            let map = marker_map.as_ref().expect("read above");
             let trc = opensim_convert::Trc::read(&path)
                 .map_err(|e| RetargetError::Data(e.to_string()))?;
             let doc = crate::mjcf::Document::load(req.target_path)
                 .map_err(|e| RetargetError::Data(e.to_string()))?;
-            let (model, clip, skipped) = sites::trc_targets(&trc, &path, &map, doc)?;
+            let (model, clip, skipped) = sites::trc_targets(&trc, &path, map, doc)?;
             if !skipped.is_empty() {
                 notes.push(format!(
                     "{motion}: {} markers not used: {}",
