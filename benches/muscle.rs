@@ -105,14 +105,20 @@ fn main() {
 
     // Equilibrium solves on the reference's static cases.
     let cases = equilibrium_cases();
+    // Best of five rounds: this shared machine's noise only ever slows a round down; the peer
+    // script times OpenSim the same way.
     let reps = 200;
-    let t0 = Instant::now();
-    for _ in 0..reps {
-        for (m, lmt, a) in &cases {
-            black_box(m.equilibrium(*a, *lmt, 0.0).expect("solves"));
-        }
-    }
-    let eq_rate = (reps * cases.len()) as f64 / t0.elapsed().as_secs_f64();
+    let eq_rate = (0..5)
+        .map(|_| {
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                for (m, lmt, a) in &cases {
+                    black_box(m.equilibrium(*a, *lmt, 0.0).expect("solves"));
+                }
+            }
+            (reps * cases.len()) as f64 / t0.elapsed().as_secs_f64()
+        })
+        .fold(0.0, f64::max);
     if equilibrium_only {
         println!(
             "{{\"equilibrium_solves_per_s\": {eq_rate:.1}, \"cases\": {}}}",

@@ -5,6 +5,8 @@ on the same cases (../shared/reference/millard-opensim-4.6/static.csv), in the s
     python3 -m pip install opensim==4.6
     python3 benches/peers/opensim_equilibrium.py [--reps 20]
 
+Both sides report the best of five rounds.
+
 Each case is one muscle from the ground origin to a body on a slider along x, so the MTU length
 is the slider coordinate (as in the reference's README). OpenSim is timed on
 Muscle.computeInitialFiberEquilibrium (what Model.equilibrateMuscles runs per muscle); ours on
@@ -65,11 +67,14 @@ def main():
     for (model, m, state), r in zip(built, rows):
         m.computeInitialFiberEquilibrium(state)
         worst = max(worst, abs(m.getFiberLength(state) - float(r["fiber_length"])) / float(r["fiber_length"]))
-    t0 = time.perf_counter()
-    for _ in range(args.reps):
-        for model, m, state in built:
-            m.computeInitialFiberEquilibrium(state)
-    opensim_rate = args.reps * len(built) / (time.perf_counter() - t0)
+    # Best of five rounds, as the Rust side: noise on a shared machine only slows a round.
+    opensim_rate = 0.0
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(args.reps):
+            for model, m, state in built:
+                m.computeInitialFiberEquilibrium(state)
+        opensim_rate = max(opensim_rate, args.reps * len(built) / (time.perf_counter() - t0))
 
     out = subprocess.run(
         ["cargo", "bench", "--quiet", "--bench", "muscle", "--", "--equilibrium-only"],

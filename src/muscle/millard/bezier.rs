@@ -14,10 +14,12 @@ pub struct Section {
     pub y: [f64; 6],
     cx: [f64; 6],
     cy: [f64; 6],
-    /// u at x = x0 + k (x5 - x0) / TABLE, k = 0..=TABLE, and du/dx there: a cubic Hermite
-    /// guess from them is within about 1e-7 of the root, one Newton step from round-off.
-    u_of_x: [f64; TABLE + 1],
-    dudx: [f64; TABLE + 1],
+    /// (u, h du/dx) at x = x0 + k h, h = (x5 - x0) / TABLE, k = 0..=TABLE, side by side so
+    /// that one guess reads one or two cache lines: a cubic Hermite guess from them is within
+    /// about 1e-7 of the root, one Newton step from round-off.
+    u_of_x: [[f64; 2]; TABLE + 1],
+    /// TABLE / (x5 - x0), or 0 for a section of zero width.
+    table_scale: f64,
 }
 
 const TABLE: usize = 256;
@@ -32,6 +34,19 @@ fn power_basis(p: &[f64; 6]) -> [f64; 6] {
         5.0 * (p[4] - 4.0 * p[3] + 6.0 * p[2] - 4.0 * p[1] + p[0]),
         p[5] - 5.0 * p[4] + 10.0 * p[3] - 10.0 * p[2] + 5.0 * p[1] - p[0],
     ]
+}
+
+/// (B, B', B'') at u by Estrin's scheme: shorter dependency chains than three Horner loops,
+/// which is what bounds the latency of an evaluation (the coefficient products do not depend
+/// on u and are ready before it).
+#[inline]
+fn estrin3(c: &[f64; 6], u: f64) -> (f64, f64, f64) {
+    let u2 = u * u;
+    let u4 = u2 * u2;
+    let p = (c[0] + c[1] * u) + u2 * (c[2] + c[3] * u) + u4 * (c[4] + c[5] * u);
+    let d1 = (c[1] + 2.0 * c[2] * u) + u2 * (3.0 * c[3] + 4.0 * c[4] * u) + u4 * (5.0 * c[5]);
+    let d2 = (2.0 * c[2] + 6.0 * c[3] * u) + u2 * (12.0 * c[4] + 20.0 * c[5] * u);
+    (p, d1, d2)
 }
 
 #[inline]
@@ -83,16 +98,19 @@ impl Section {
             y,
             cx,
             cy,
-            u_of_x: [0.0; TABLE + 1],
-            dudx: [0.0; TABLE + 1],
+            u_of_x: [[0.0; 2]; TABLE + 1],
+            table_scale: 0.0,
         };
         let (x0, x5) = (x[0], x[5]);
+        let h = (x5 - x0) / TABLE as f64;
+        if x5 != x0 {
+            s.table_scale = TABLE as f64 / (x5 - x0);
+        }
         for k in 0..=TABLE {
             let target = x0 + (x5 - x0) * k as f64 / TABLE as f64;
             let u = s.bisect(target);
-            s.u_of_x[k] = u;
             let d = horner_d1(&s.cx, u);
-            s.dudx[k] = if d != 0.0 { 1.0 / d } else { 0.0 };
+            s.u_of_x[k] = [u, if d != 0.0 { h / d } else { 0.0 }];
         }
         s
     }
@@ -138,33 +156,56 @@ impl Section {
     /// The cubic Hermite guess of u(x) from the table, and the bracket it lies in.
     #[inline]
     fn guess_u(&self, x: f64) -> (f64, f64, f64) {
-        let (x0, x5) = (self.x[0], self.x[5]);
-        let span = x5 - x0;
-        if span == 0.0 {
+        if self.table_scale == 0.0 {
             return (0.5, 0.0, 1.0);
         }
-        let s = ((x - x0) / span * TABLE as f64).clamp(0.0, TABLE as f64);
+        let s = ((x - self.x[0]) * self.table_scale).clamp(0.0, TABLE as f64);
         let k = (s as usize).min(TABLE - 1);
-        let (lo, hi) = (self.u_of_x[k], self.u_of_x[k + 1]);
+        let ([lo, dlo], [hi, dhi]) = (self.u_of_x[k], self.u_of_x[k + 1]);
         let t = s - k as f64;
-        let hx = span / TABLE as f64;
         let (t2, t3) = (t * t, t * t * t);
         let u = (2.0 * t3 - 3.0 * t2 + 1.0) * lo
-            + (t3 - 2.0 * t2 + t) * hx * self.dudx[k]
+            + (t3 - 2.0 * t2 + t) * dlo
             + (-2.0 * t3 + 3.0 * t2) * hi
-            + (t3 - t2) * hx * self.dudx[k + 1];
+            + (t3 - t2) * dhi;
         let (blo, bhi) = (lo.min(hi), lo.max(hi));
         (u.clamp(blo, bhi), blo, bhi)
     }
 
     /// (y, dy/dx) at x inside this section.
-    #[inline]
+    ///
+    /// The table's guess u0 is usually within 1e-7 of the root, where `solve_u` would take one
+    /// Newton step, delta = (x - x(u0)) / x'(u0), and stop. Here that step is taken on the
+    /// Taylor series of y and x' about u0 instead of re-evaluating both quintics at u0 + delta:
+    /// the truncation (delta^3 y'''/6 in y, delta^2 in the slope) is below 1e-20, far under
+    /// the Newton step's own error, and x, x', x'', y, y', y'' at u0 are independent, so they
+    /// evaluate in parallel. A larger step falls back to the Newton loop.
+    #[inline(always)]
     pub fn value_slope(&self, x: f64) -> (f64, f64) {
-        let u = self.solve_u(x);
-        (
-            horner(&self.cy, u),
-            horner_d1(&self.cy, u) / horner_d1(&self.cx, u),
-        )
+        let (y, dydx, _) = self.value_slope_curvature(x);
+        (y, dydx)
+    }
+
+    /// As `value_slope`, plus d2y/dx2 to a relative accuracy of about 1e-7 (taken at the
+    /// table's guess): enough for the curvature term of a Halley step, not for output.
+    #[inline(always)]
+    pub fn value_slope_curvature(&self, x: f64) -> (f64, f64, f64) {
+        let (u0, _, _) = self.guess_u(x);
+        let (x0, x1, x2) = estrin3(&self.cx, u0);
+        let (y0, y1, y2) = estrin3(&self.cy, u0);
+        if x1 != 0.0 {
+            // One division: 1 / (x1 + delta x2) = inv (1 - delta x2 inv) + O(delta^2).
+            let inv = 1.0 / x1;
+            let delta = (x - x0) * inv;
+            if delta.abs() <= 1e-7 {
+                return (
+                    y0 + delta * (y1 + 0.5 * delta * y2),
+                    (y1 + delta * y2) * inv * (1.0 - delta * x2 * inv),
+                    (y2 * x1 - x2 * y1) * inv * inv * inv,
+                );
+            }
+        }
+        self.eval(x)
     }
 
     /// (y, dy/dx, d2y/dx2) at x inside this section.
@@ -249,6 +290,19 @@ impl Curve {
             (self.y1 + self.dydx1 * (x - self.x1), self.dydx1)
         } else {
             self.section(x).value_slope(x)
+        }
+    }
+
+    /// (value, first derivative, approximate second derivative) at x, see
+    /// `Section::value_slope_curvature`.
+    #[inline]
+    pub fn value_slope_curvature(&self, x: f64) -> (f64, f64, f64) {
+        if x < self.x0 {
+            (self.y0 + self.dydx0 * (x - self.x0), self.dydx0, 0.0)
+        } else if x > self.x1 {
+            (self.y1 + self.dydx1 * (x - self.x1), self.dydx1, 0.0)
+        } else {
+            self.section(x).value_slope_curvature(x)
         }
     }
 

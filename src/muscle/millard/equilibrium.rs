@@ -95,13 +95,28 @@ impl Millard {
         // the force the fiber develops with a slack-length tendon (the tendon curve inverted):
         // usually a Newton step closer. Both converge to the same root within the same force
         // tolerance.
+        // That stretch delta0 over-shoots (the fiber, shortened by it, pulls less), so it is cut
+        // back by the two stiffnesses in series, delta0 k_t / (k_f + k_t), from the slopes the
+        // same curve evaluations give: a Newton step on the linearised balance, for free.
         let mut tl = {
             let l_r = pen.fiber_length(mtu_length, lts).max(self.min_fiber_length);
             let l_rn = l_r / lopt;
-            let f = (a * c.active_force_length.value(l_rn) + c.fiber_force_length.value(l_rn))
-                * pen.sin_cos(l_r).1;
+            let (fal, dfal) = c.active_force_length.value_slope(l_rn);
+            let (fpe, dfpe) = c.fiber_force_length.value_slope(l_rn);
+            let cos_r = pen.sin_cos(l_r).1;
+            let f = (a * fal + fpe) * cos_r;
             if f > 0.0 {
-                lts * c.tendon_force_length_inverse.value(f)
+                let (tl_n, dtl_n) = c.tendon_force_length_inverse.value_slope(f);
+                let delta0 = lts * (tl_n - 1.0);
+                // Force per metre (in Fiso): fiber along the tendon, tendon.
+                let k_f = (a * dfal + dfpe) * cos_r * cos_r / lopt;
+                let k_t = 1.0 / (lts * dtl_n);
+                let delta = if k_t.is_finite() && k_t > 0.0 && k_f + k_t > 0.5 * k_t {
+                    delta0 * k_t / (k_f + k_t)
+                } else {
+                    delta0
+                };
+                lts + delta
             } else {
                 lts * 1.01
             }
@@ -122,14 +137,15 @@ impl Millard {
             dlce / (vmax * lopt)
         };
         let beta = p.fiber_damping;
+        let (inv_lopt, inv_lts) = (1.0 / lopt, 1.0 / lts);
 
         let (mut iter, mut min_ctr) = (0usize, 0usize);
         let mut ferr = 10.0_f64;
         let mut fse = 0.0;
         while ferr.abs() > tol && iter < max_iter && min_ctr < 10 {
-            let (fal, dfal) = c.active_force_length.value_slope(lce_n);
-            let (fpe, dfpe) = c.fiber_force_length.value_slope(lce_n);
-            let (fse_now, dfse) = c.tendon_force_length.value_slope(tl_n);
+            let (fal, dfal, ddfal) = c.active_force_length.value_slope_curvature(lce_n);
+            let (fpe, dfpe, ddfpe) = c.fiber_force_length.value_slope_curvature(lce_n);
+            let (fse_now, dfse, ddfse) = c.tendon_force_length.value_slope_curvature(tl_n);
             fse = fse_now;
             let fv = if static_solution {
                 1.0
@@ -140,19 +156,32 @@ impl Millard {
             ferr = fm * cos_phi - fse * fiso;
 
             // calcFiberStiffness, calc_DFiberForceAT_DFiberLength(AT), calc_DTendonForce_DFiberLength
-            let dfm_dlce = fiso * (a * dfal * fv + dfpe) / lopt;
+            let dfm_dlce = fiso * (a * dfal * fv + dfpe) * inv_lopt;
             let dphi_dlce = pen.dangle_dlength(lce);
             let dfmat_dlce = dfm_dlce * cos_phi + fm * (-sin_phi * dphi_dlce);
             let dlceat_dlce = cos_phi - lce * sin_phi * dphi_dlce;
             let dfmat_dlceat = dfmat_dlce / dlceat_dlce;
-            let dft_dtl = dfse * fiso / lts;
+            let dft_dtl = dfse * fiso * inv_lts;
             let dtl_dlce = -dlceat_dlce;
             let dft_dlce = dft_dtl * dtl_dlce;
             let dferr_dlce = dfmat_dlce - dft_dlce;
+            // The balance's curvature, without the pennation angle's own (small) curvature:
+            // it turns the Newton step into Halley's, which mostly saves the last iteration.
+            let d2ferr_dlce2 = fiso
+                * ((a * ddfal * fv + ddfpe) * cos_phi * inv_lopt * inv_lopt
+                    - ddfse * dtl_dlce * dtl_dlce * inv_lts * inv_lts);
 
             if ferr.abs() > tol {
                 if dferr_dlce.abs() > f64::EPSILON {
-                    lce -= ferr / dferr_dlce;
+                    // Halley: f f' / (f'^2 - f f''/2), one division on the iteration's chain;
+                    // Newton where the curvature term would more than halve or double the step.
+                    let d2 = dferr_dlce * dferr_dlce;
+                    let den = d2 - 0.5 * ferr * d2ferr_dlce2;
+                    lce -= if (0.5 * d2..=2.0 * d2).contains(&den) {
+                        ferr * dferr_dlce / den
+                    } else {
+                        ferr / dferr_dlce
+                    };
                 } else {
                     lce += 0.5 * PERTURBATIONS[iter % PERTURBATIONS.len()] * lopt;
                 }
@@ -162,8 +191,8 @@ impl Millard {
                 }
                 (sin_phi, cos_phi) = pen.sin_cos(lce);
                 tl = mtu_length - lce * cos_phi;
-                lce_n = lce / lopt;
-                tl_n = tl / lts;
+                lce_n = lce * inv_lopt;
+                tl_n = tl * inv_lts;
                 if !static_solution {
                     dtl = if (dfmat_dlceat + dft_dtl).abs() > f64::EPSILON && tl_n > 1.0 {
                         let ke = (dfmat_dlceat * dft_dtl) / (dfmat_dlceat + dft_dtl);

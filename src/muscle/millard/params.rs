@@ -178,13 +178,17 @@ impl Pennation {
         if self.optimal_pennation <= f64::EPSILON {
             return (0.0, 1.0);
         }
-        let s = if fiber_length > 0.0 {
-            self.height / fiber_length
-        } else {
-            self.max_sin
-        };
-        let s = if s < self.max_sin { s } else { self.max_sin };
-        (s, (1.0 - s * s).sqrt())
+        if fiber_length > 0.0 {
+            // cos = sqrt(l^2 - h^2) / l: the root and the reciprocal run side by side, where
+            // sqrt(1 - (h/l)^2) would wait for the division.
+            let inv = 1.0 / fiber_length;
+            let s = self.height * inv;
+            if s < self.max_sin {
+                let along = (fiber_length * fiber_length - self.height * self.height).sqrt();
+                return (s, along * inv);
+            }
+        }
+        (self.max_sin, (1.0 - self.max_sin * self.max_sin).sqrt())
     }
 
     /// Fiber length for a given MTU and tendon length: sqrt(h^2 + (lMT - lT)^2).
@@ -198,8 +202,9 @@ impl Pennation {
         if self.optimal_pennation <= f64::EPSILON {
             return 0.0;
         }
-        let t2 = 1.0 / (fiber_length * fiber_length);
-        -self.height * t2 / (1.0 - self.height * self.height * t2).sqrt()
+        // = -h / (l sqrt(l^2 - h^2)): one root and one division in series, not two divisions.
+        let along = (fiber_length * fiber_length - self.height * self.height).sqrt();
+        -self.height / (fiber_length * along)
     }
 }
 
