@@ -31,6 +31,14 @@ fn non_physical_parameters_are_refused() {
             "minimum_activation",
             Box::new(|p: &mut MillardParams| p.minimum_activation = 1.0),
         ),
+        (
+            // A tenth of the strain with the default stiffness (28.1 < 1 / 0.0049): OpenSim's
+            // TendonForceLengthCurve refuses it, since its toe would bend backwards.
+            "tendon stiffness_at_one_norm_force",
+            Box::new(|p: &mut MillardParams| {
+                p.curves.tendon_force_length.strain_at_one_norm_force = 0.0049
+            }),
+        ),
     ] {
         let mut p = soleus();
         edit(&mut p);

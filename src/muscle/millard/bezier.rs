@@ -284,36 +284,35 @@ impl Curve {
     /// (value, first derivative) at x.
     #[inline]
     pub fn value_slope(&self, x: f64) -> (f64, f64) {
-        if x < self.x0 {
-            (self.y0 + self.dydx0 * (x - self.x0), self.dydx0)
-        } else if x > self.x1 {
-            (self.y1 + self.dydx1 * (x - self.x1), self.dydx1)
-        } else {
-            self.section(x).value_slope(x)
-        }
+        let (y, dydx, _) = self.piecewise(x, Section::value_slope_curvature);
+        (y, dydx)
     }
 
     /// (value, first derivative, approximate second derivative) at x, see
     /// `Section::value_slope_curvature`.
     #[inline]
     pub fn value_slope_curvature(&self, x: f64) -> (f64, f64, f64) {
-        if x < self.x0 {
-            (self.y0 + self.dydx0 * (x - self.x0), self.dydx0, 0.0)
-        } else if x > self.x1 {
-            (self.y1 + self.dydx1 * (x - self.x1), self.dydx1, 0.0)
-        } else {
-            self.section(x).value_slope_curvature(x)
-        }
+        self.piecewise(x, Section::value_slope_curvature)
     }
 
     /// (value, first derivative, second derivative) at x.
     pub fn eval(&self, x: f64) -> (f64, f64, f64) {
+        self.piecewise(x, Section::eval)
+    }
+
+    /// Linear beyond the ends, `inside` on the section that holds x.
+    #[inline(always)]
+    fn piecewise(
+        &self,
+        x: f64,
+        inside: impl Fn(&Section, f64) -> (f64, f64, f64),
+    ) -> (f64, f64, f64) {
         if x < self.x0 {
             (self.y0 + self.dydx0 * (x - self.x0), self.dydx0, 0.0)
         } else if x > self.x1 {
             (self.y1 + self.dydx1 * (x - self.x1), self.dydx1, 0.0)
         } else {
-            self.section(x).eval(x)
+            inside(self.section(x), x)
         }
     }
 }

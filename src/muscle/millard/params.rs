@@ -122,6 +122,31 @@ impl MillardParams {
         if !(amin.is_finite() && (0.0..1.0).contains(&amin)) {
             return bad("minimum_activation", amin, "must be in [0, 1)");
         }
+        // OpenSim's TendonForceLengthCurve checks: a softer slope than the secant to (e0, 1)
+        // would bend the toe's Bezier corner backwards (a non-monotonic tendon).
+        let t = &self.curves.tendon_force_length;
+        let e0 = t.strain_at_one_norm_force;
+        if !(e0.is_finite() && e0 > 0.0) {
+            return bad("tendon strain_at_one_norm_force", e0, "must be positive");
+        }
+        if !(t.stiffness_at_one_norm_force.is_finite() && t.stiffness_at_one_norm_force > 1.0 / e0)
+        {
+            return bad(
+                "tendon stiffness_at_one_norm_force",
+                t.stiffness_at_one_norm_force,
+                "must exceed 1 / strain_at_one_norm_force",
+            );
+        }
+        if !(t.norm_force_at_toe_end > 0.0 && t.norm_force_at_toe_end < 1.0) {
+            return bad(
+                "tendon norm_force_at_toe_end",
+                t.norm_force_at_toe_end,
+                "must be in (0, 1)",
+            );
+        }
+        if !(0.0..=1.0).contains(&t.curviness) {
+            return bad("tendon curviness", t.curviness, "must be in [0, 1]");
+        }
         Ok(())
     }
 
