@@ -110,26 +110,23 @@ fn falisse2019_walks_its_own_angles_and_scores_its_emg() {
     assert_eq!(emg, 14, "EMG channels scored");
 }
 
-#[test]
-fn muscle_torques_reproduce_libmujocos_inverse_dynamics_when_the_muscles_can() {
-    // The synthetic arm: a shoulder and an elbow muscle, both flexors. A slow flexion that
-    // needs positive (flexing) torques at both joints, which the muscles can supply.
-    // Explicit peak forces: at qpos0 the elbow flexor has no moment arm, so MuJoCo's default
-    // force (scale / acc0) would be unbounded.
-    let xml = common::SYNTHETIC_ARM.replace("lengthrange=", "force=\"200\" lengthrange=");
+/// The synthetic arm with both muscles at `force` N, flexing both joints from (0.3, 1.2) rad at
+/// a constant `acceleration` (rad/s^2) for 50 frames at 100 Hz.
+fn arm_flexion(force: f64, acceleration: f64) -> Reference {
+    let xml =
+        common::SYNTHETIC_ARM.replace("lengthrange=", &format!("force=\"{force}\" lengthrange="));
     let model = Model::from_xml_str(&xml, "synthetic_arm").unwrap();
-    let n = 50;
-    let (fps, mut qpos, mut qvel, mut qacc) = (100.0, vec![], vec![], vec![]);
+    let (n, fps) = (50, 100.0);
+    let (mut qpos, mut qvel, mut qacc) = (vec![], vec![], vec![]);
     for k in 0..n {
         let t = k as f64 / fps;
-        // q = q0 + 0.2 t^2: acceleration 0.4 rad/s^2; the elbow flexed enough that its
-        // muscle is short of passive tension.
-        qpos.push(vec![0.3 + 0.2 * t * t, 1.2 + 0.2 * t * t]);
-        qvel.push(vec![0.4 * t, 0.4 * t]);
-        qacc.push(vec![0.4, 0.4]);
+        let q = 0.5 * acceleration * t * t;
+        qpos.push(vec![0.3 + q, 1.2 + q]);
+        qvel.push(vec![acceleration * t; 2]);
+        qacc.push(vec![acceleration; 2]);
     }
-    let reference = Reference {
-        model: model.clone(),
+    Reference {
+        model,
         fps,
         cycle_frames: n,
         qpos,
@@ -141,7 +138,19 @@ fn muscle_torques_reproduce_libmujocos_inverse_dynamics_when_the_muscles_can() {
         fit_site_rmse: 0.0,
         ground_error: (0.0, 0.0),
         fit_seconds_per_frame: 0.0,
-    };
+    }
+}
+
+#[test]
+fn muscle_torques_reproduce_libmujocos_inverse_dynamics_when_the_muscles_can() {
+    // The synthetic arm: a shoulder and an elbow muscle, both flexors. A slow flexion that
+    // needs positive (flexing) torques at both joints, which the muscles can supply.
+    // Explicit peak forces: at qpos0 the elbow flexor has no moment arm, so MuJoCo's default
+    // force (scale / acc0) would be unbounded.
+    // q = q0 + 0.2 t^2: acceleration 0.4 rad/s^2; the elbow flexed enough that its muscle is
+    // short of passive tension.
+    let reference = arm_flexion(200.0, 0.4);
+    let (model, n) = (reference.model.clone(), reference.qpos.len());
     let options = InverseOptions {
         reserve_weight: 1e10,
         residual_weight: 1e10,
@@ -177,4 +186,61 @@ fn muscle_torques_reproduce_libmujocos_inverse_dynamics_when_the_muscles_can() {
         worst < 1e-6,
         "muscle torques differ from inverse dynamics by {worst} N m"
     );
+}
+
+#[test]
+fn the_elastic_pipeline_reaches_the_rigid_tendon_solution_as_the_tendon_stiffens() {
+    use musclebench::muscle::millard::{Millard, MillardParams};
+    use musclebench::solve::ElasticMuscles;
+    // Test-only parameters: the same Millard muscles with their tendon strain at Fiso scaled by
+    // `compliance` (1 = OpenSim's 4.9%) and the stiffness there by its inverse, against OpenSim's rigid tendon
+    // (ignore_tendon_compliance). Fiber and tendon lengths put the fibers near their optimum
+    // over the motion (MTU lengths 0.17-0.21 m elbow, 0.10-0.11 m shoulder).
+    let reference = arm_flexion(500.0, 10.0);
+    let muscles = |compliance: f64, rigid: bool| {
+        let make = |name: &str, lopt: f64, lts: f64| {
+            let mut p = MillardParams::new(name, 500.0, lopt, lts, 0.0);
+            let t = &mut p.curves.tendon_force_length;
+            t.strain_at_one_norm_force *= compliance;
+            t.stiffness_at_one_norm_force /= compliance;
+            p.ignore_tendon_compliance = rigid;
+            Millard::new(p).unwrap()
+        };
+        ElasticMuscles(vec![
+            make("m_elbow", 0.12, 0.075),
+            make("m_shoulder", 0.065, 0.04),
+        ])
+    };
+    let options = InverseOptions {
+        reserve_weight: 1e10,
+        residual_weight: 1e10,
+        ..Default::default()
+    };
+    let solve = |m: &ElasticMuscles| {
+        let r = solve::inverse(&reference, Pipeline::Elastic, Some(m), &options).unwrap();
+        assert!(r.failures.is_empty() && r.equilibrium_fallbacks == 0);
+        r.activations
+    };
+    let rigid = solve(&muscles(1.0, true));
+    // The motion needs real effort from both muscles.
+    let peak = rigid.iter().flatten().fold(0.0_f64, |m, a| m.max(*a));
+    assert!(peak > 0.2, "peak rigid-tendon activation {peak}");
+    let gap = |compliance: f64| {
+        let a = solve(&muscles(compliance, false));
+        // Frames 2.. (the first two settle the fiber states from the static equilibrium).
+        (2..a.len())
+            .flat_map(|f| (0..2).map(move |m| (f, m)))
+            .map(|(f, m)| (a[f][m] - rigid[f][m]).abs())
+            .fold(0.0, f64::max)
+    };
+    let (normal, stiff, stiffer) = (gap(1.0), gap(1e-2), gap(1e-3));
+    // The elastic tendon is visibly different (its fiber cannot shed force as fast as the rigid
+    // one where the demand drops); stiffening it closes the gap monotonically, down to the
+    // fiber integration's default accuracy (1e-3 local error per step, several steps a frame).
+    assert!(normal > 0.1, "compliant tendon gap {normal}");
+    assert!(
+        stiff < 1e-2 && stiffer < stiff,
+        "gaps {normal} {stiff} {stiffer}"
+    );
+    assert!(stiffer < 5e-3, "stiffest tendon gap {stiffer}");
 }

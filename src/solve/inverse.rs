@@ -344,7 +344,10 @@ pub fn inverse(
                     Pipeline::Elastic => {
                         let mm = &elastic.expect("checked").0[m];
                         let a0 = around[m].clamp(mm.min_activation, 1.0);
-                        let h = 1e-3;
+                        // Wide enough that the integrator's error (its tolerance, ~1e-3 Fiso)
+                        // stays small against the force difference; the second pass relinearises
+                        // around the solution, so the width costs little accuracy.
+                        let h = 0.02;
                         let (lo, hi) = ((a0 - h).max(mm.min_activation), (a0 + h).min(1.0));
                         let fb = &mut out.equilibrium_fallbacks;
                         let mut tension = |act: f64| -> Result<f64, SolveError> {
@@ -469,8 +472,12 @@ fn step_fiber(
     };
     let mut st = MuscleState::new(0.0, a, fiber);
     m.integrate_to(&mut st, dt, &drive, &Tolerance::default())?;
-    let out = m.outputs(a, st.fiber_length, to.0, to.1)?;
-    Ok((st.fiber_length, out.tendon_force))
+    // The integrator's last step may end past the frame; its continuous extension gives the
+    // state at the frame itself. (With the state past the frame and the path at the frame, a
+    // stiff tendon's force was off by percent of Fiso, and secant slopes were noise.)
+    let fiber = st.at(dt)[1];
+    let out = m.outputs(a, fiber, to.0, to.1)?;
+    Ok((fiber, out.tendon_force))
 }
 
 fn feet_lowest(d: &crate::sim::Data, g: usize, shape: &crate::sim::GeomShape) -> f64 {
