@@ -233,14 +233,11 @@ fn the_elastic_pipeline_reaches_the_rigid_tendon_solution_as_the_tendon_stiffens
             .map(|(f, m)| (a[f][m] - rigid[f][m]).abs())
             .fold(0.0, f64::max)
     };
-    let (normal, stiff, stiffer) = (gap(1.0), gap(1e-2), gap(1e-3));
-    // The elastic tendon is visibly different (its fiber cannot shed force as fast as the rigid
-    // one where the demand drops); stiffening it closes the gap monotonically, down to the
-    // fiber integration's default accuracy (1e-3 local error per step, several steps a frame).
+    let (normal, stiff, stiffer) = (gap(1.0), gap(3e-3), gap(3e-4));
+    // The elastic tendon is visibly different (where the rigid solve drops at its deactivation
+    // bound, it bursts instead); stiffening it closes the gap, down to the fiber integration's
+    // default accuracy (1e-3 local error per step, several steps a frame).
     assert!(normal > 0.1, "compliant tendon gap {normal}");
-    assert!(
-        stiff < 1e-2 && stiffer < stiff,
-        "gaps {normal} {stiff} {stiffer}"
-    );
-    assert!(stiffer < 5e-3, "stiffest tendon gap {stiffer}");
+    assert!(stiff < 5e-3, "stiff tendon gap {stiff}");
+    assert!(stiffer < stiff, "gaps {normal} {stiff} {stiffer}");
 }

@@ -67,12 +67,43 @@ impl BoxQp {
             rhs.axpy(-self.xbar[i], &col, 1.0);
         }
         // S is symmetric positive definite; should rounding break Cholesky, LU takes over.
-        let lambda = match s.clone().cholesky() {
-            Some(ch) => ch.solve(&rhs),
-            None => s.lu().solve(&rhs).unwrap_or_else(|| DVector::zeros(k)),
+        // Factored once for both solves below.
+        enum Factor {
+            Cholesky(nalgebra::Cholesky<f64, nalgebra::Dyn>),
+            Lu(nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>),
+        }
+        let factor = match s.clone().cholesky() {
+            Some(ch) => Factor::Cholesky(ch),
+            None => Factor::Lu(s.lu()),
         };
+        let solve = |r: &DVector<f64>| match &factor {
+            Factor::Cholesky(ch) => ch.solve(r),
+            Factor::Lu(lu) => lu.solve(r).unwrap_or_else(|| DVector::zeros(k)),
+        };
+        let lambda = solve(&rhs);
         for &i in &free {
             x[i] = self.xbar[i] + self.b.column(i).dot(&lambda) / self.d[i];
+        }
+        // One step of iterative refinement in the primal: S is ill-conditioned when contact
+        // forces (weak regularisation) sit beside muscles, and the free gradient left by the
+        // dual solve could disagree in sign with the true one, so that a released variable was
+        // at once blocked again. Newton on the free set, through the same S (Woodbury):
+        // dx = -u + D^-1 B' S^-1 B u, u = D^-1 g.
+        let r = (&self.c - &self.b * &*x).component_mul(&self.w);
+        let mut bu = DVector::zeros(k);
+        let u: Vec<(usize, f64)> = free
+            .iter()
+            .map(|&i| {
+                let col = self.b.column(i);
+                let g = self.d[i] * (x[i] - self.xbar[i]) - col.dot(&r);
+                let ui = g / self.d[i];
+                bu.axpy(ui, &col, 1.0);
+                (i, ui)
+            })
+            .collect();
+        let mu = solve(&bu);
+        for (i, ui) in u {
+            x[i] += -ui + self.b.column(i).dot(&mu) / self.d[i];
         }
     }
 
@@ -128,10 +159,16 @@ impl BoxQp {
                     blocking = Some((i, dx < 0.0));
                 }
             }
+            let mut moved = 0.0_f64;
             for i in (0..n).filter(|&i| state[i] == Bound::Free) {
-                x[i] += alpha * (target[i] - x[i]);
+                let step = alpha * (target[i] - x[i]);
+                moved = moved.max(step.abs());
+                x[i] += step;
             }
-            if alpha > 1e-14 {
+            // "Moves" means the iterate changed, not just a full step: re-solving the same free
+            // set lands where it was (a zero step with alpha = 1), and clearing the tabu then
+            // let an ill-conditioned variable be released and blocked forever.
+            if alpha > 1e-14 && moved > 1e-12 * (1.0 + x.amax()) {
                 tabu.iter_mut().for_each(|t| *t = false);
             }
             if let Some((i, low)) = blocking {
