@@ -241,3 +241,35 @@ fn the_elastic_pipeline_reaches_the_rigid_tendon_solution_as_the_tendon_stiffens
     assert!(stiff < 5e-3, "stiff tendon gap {stiff}");
     assert!(stiffer < stiff, "gaps {normal} {stiff} {stiffer}");
 }
+
+#[test]
+fn the_qp_converges_on_every_frame_of_a_3d_walk_with_contacts() {
+    // MM240-3D's Free walk, one cycle, rigid pipeline: contact forces (weakly regularised)
+    // beside 240 muscles make the QP's dual system ill-conditioned. Before its refinement step
+    // the active set cycled to the iteration limit on 19 of these 50 frames.
+    use musclebench::{models, retarget};
+    let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    let model = Model::from_file(models::resolve("mm240-3d").unwrap()).unwrap();
+    let weights = retarget::fit::read_match(retarget::fit::DEFAULT_MATCH, "default").unwrap();
+    let reference = retarget::walk_reference(&model, &model, &bin, 1, 50, &weights).unwrap();
+    let r = solve::inverse(
+        &reference,
+        Pipeline::Rigid,
+        None,
+        &InverseOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(r.activations.len(), 50);
+    assert!(
+        r.failures.is_empty(),
+        "QP failures on frames {:?}",
+        r.failures
+    );
+    // Converged means the box-constrained optimum: every activation within its bounds.
+    assert!(
+        r.activations
+            .iter()
+            .flatten()
+            .all(|a| (0.0..=1.0).contains(a))
+    );
+}
