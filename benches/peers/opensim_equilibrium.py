@@ -60,6 +60,7 @@ def main():
     except ImportError:
         sys.exit("error: OpenSim is not installed: python3 -m pip install opensim==4.6")
     osim.Logger.setLevelString("error")
+    osim.Logger.removeFileSink()  # no opensim.log in the working directory
     with open(CASES) as f:
         rows = list(csv.DictReader(f))
     built = [build(r, osim) for r in rows]

@@ -12,12 +12,15 @@
 pub struct Section {
     pub x: [f64; 6],
     pub y: [f64; 6],
-    cx: [f64; 6],
-    cy: [f64; 6],
-    /// (u, h du/dx) at x = x0 + k h, h = (x5 - x0) / TABLE, k = 0..=TABLE, side by side so
-    /// that one guess reads one or two cache lines: a cubic Hermite guess from them is within
+    cx: Poly,
+    cy: Poly,
+    /// Per interval [x0 + k h, x0 + (k + 1) h], h = (x5 - x0) / TABLE: the cubic Hermite
+    /// interpolant of u(x) from u and du/dx at its ends, as coefficients in t = (x - x_k) / h,
+    /// so that one guess reads one cache line and costs three multiply-adds. It is within
     /// about 1e-7 of the root, one Newton step from round-off.
-    u_of_x: [[f64; 2]; TABLE + 1],
+    u_of_x: [[f64; 4]; TABLE],
+    /// u at the table's nodes: the bracket that Newton is kept inside.
+    nodes: [f64; TABLE + 1],
     /// TABLE / (x5 - x0), or 0 for a section of zero width.
     table_scale: f64,
 }
@@ -36,32 +39,52 @@ fn power_basis(p: &[f64; 6]) -> [f64; 6] {
     ]
 }
 
-/// (B, B', B'') at u by Estrin's scheme: shorter dependency chains than three Horner loops,
-/// which is what bounds the latency of an evaluation (the coefficient products do not depend
-/// on u and are ready before it).
+/// A quintic in power form with its two derivatives' coefficients, formed once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Poly {
+    c: [f64; 6],
+    d1: [f64; 5],
+    d2: [f64; 4],
+}
+
+impl Poly {
+    fn new(c: [f64; 6]) -> Poly {
+        Poly {
+            c,
+            d1: [c[1], 2.0 * c[2], 3.0 * c[3], 4.0 * c[4], 5.0 * c[5]],
+            d2: [2.0 * c[2], 6.0 * c[3], 12.0 * c[4], 20.0 * c[5]],
+        }
+    }
+}
+
+/// (B, B', B'') at u by Estrin's scheme: shorter dependency chains than three Horner loops.
 #[inline]
-fn estrin3(c: &[f64; 6], u: f64) -> (f64, f64, f64) {
+fn estrin3(p: &Poly, u: f64) -> (f64, f64, f64) {
+    let (c, e, g) = (&p.c, &p.d1, &p.d2);
     let u2 = u * u;
     let u4 = u2 * u2;
-    let p = (c[0] + c[1] * u) + u2 * (c[2] + c[3] * u) + u4 * (c[4] + c[5] * u);
-    let d1 = (c[1] + 2.0 * c[2] * u) + u2 * (3.0 * c[3] + 4.0 * c[4] * u) + u4 * (5.0 * c[5]);
-    let d2 = (2.0 * c[2] + 6.0 * c[3] * u) + u2 * (12.0 * c[4] + 20.0 * c[5] * u);
-    (p, d1, d2)
+    let v = (c[0] + c[1] * u) + u2 * (c[2] + c[3] * u) + u4 * (c[4] + c[5] * u);
+    let d1 = (e[0] + e[1] * u) + u2 * (e[2] + e[3] * u) + u4 * e[4];
+    let d2 = (g[0] + g[1] * u) + u2 * (g[2] + g[3] * u);
+    (v, d1, d2)
 }
 
 #[inline]
-fn horner(c: &[f64; 6], u: f64) -> f64 {
+fn horner(p: &Poly, u: f64) -> f64 {
+    let c = &p.c;
     ((((c[5] * u + c[4]) * u + c[3]) * u + c[2]) * u + c[1]) * u + c[0]
 }
 
 #[inline]
-fn horner_d1(c: &[f64; 6], u: f64) -> f64 {
-    (((5.0 * c[5] * u + 4.0 * c[4]) * u + 3.0 * c[3]) * u + 2.0 * c[2]) * u + c[1]
+fn horner_d1(p: &Poly, u: f64) -> f64 {
+    let e = &p.d1;
+    (((e[4] * u + e[3]) * u + e[2]) * u + e[1]) * u + e[0]
 }
 
 #[inline]
-fn horner_d2(c: &[f64; 6], u: f64) -> f64 {
-    ((20.0 * c[5] * u + 12.0 * c[4]) * u + 6.0 * c[3]) * u + 2.0 * c[2]
+fn horner_d2(p: &Poly, u: f64) -> f64 {
+    let g = &p.d2;
+    ((g[3] * u + g[2]) * u + g[1]) * u + g[0]
 }
 
 /// OpenSim's `scaleCurviness`: user curviness in [0, 1] to the control-point fraction.
@@ -92,13 +115,14 @@ pub fn corner(x0: f64, y0: f64, dydx0: f64, x1: f64, y1: f64, dydx1: f64, c: f64
 impl Section {
     /// A section from its control values.
     pub fn new(x: [f64; 6], y: [f64; 6]) -> Section {
-        let (cx, cy) = (power_basis(&x), power_basis(&y));
+        let (cx, cy) = (Poly::new(power_basis(&x)), Poly::new(power_basis(&y)));
         let mut s = Section {
             x,
             y,
             cx,
             cy,
-            u_of_x: [[0.0; 2]; TABLE + 1],
+            u_of_x: [[0.0; 4]; TABLE],
+            nodes: [0.0; TABLE + 1],
             table_scale: 0.0,
         };
         let (x0, x5) = (x[0], x[5]);
@@ -106,11 +130,22 @@ impl Section {
         if x5 != x0 {
             s.table_scale = TABLE as f64 / (x5 - x0);
         }
-        for k in 0..=TABLE {
+        let mut ends = [[0.0; 2]; TABLE + 1];
+        for (k, end) in ends.iter_mut().enumerate() {
             let target = x0 + (x5 - x0) * k as f64 / TABLE as f64;
             let u = s.bisect(target);
             let d = horner_d1(&s.cx, u);
-            s.u_of_x[k] = [u, if d != 0.0 { h / d } else { 0.0 }];
+            *end = [u, if d != 0.0 { h / d } else { 0.0 }];
+            s.nodes[k] = u;
+        }
+        for (k, w) in ends.windows(2).enumerate() {
+            let ([lo, dlo], [hi, dhi]) = (w[0], w[1]);
+            s.u_of_x[k] = [
+                lo,
+                dlo,
+                3.0 * (hi - lo) - 2.0 * dlo - dhi,
+                2.0 * (lo - hi) + dlo + dhi,
+            ];
         }
         s
     }
@@ -160,14 +195,12 @@ impl Section {
             return (0.5, 0.0, 1.0);
         }
         let s = ((x - self.x[0]) * self.table_scale).clamp(0.0, TABLE as f64);
-        let k = (s as usize).min(TABLE - 1);
-        let ([lo, dlo], [hi, dhi]) = (self.u_of_x[k], self.u_of_x[k + 1]);
+        // s is in [0, TABLE]: the i32 cast cannot saturate, and is cheaper than usize's.
+        let k = (s as i32).min(TABLE as i32 - 1) as usize;
+        let [a0, a1, a2, a3] = self.u_of_x[k];
         let t = s - k as f64;
-        let (t2, t3) = (t * t, t * t * t);
-        let u = (2.0 * t3 - 3.0 * t2 + 1.0) * lo
-            + (t3 - 2.0 * t2 + t) * dlo
-            + (-2.0 * t3 + 3.0 * t2) * hi
-            + (t3 - t2) * dhi;
+        let u = a0 + t * (a1 + t * (a2 + t * a3));
+        let (lo, hi) = (self.nodes[k], self.nodes[k + 1]);
         let (blo, bhi) = (lo.min(hi), lo.max(hi));
         (u.clamp(blo, bhi), blo, bhi)
     }
@@ -218,6 +251,41 @@ impl Section {
     }
 }
 
+/// max |d3y/dx3| over each section, from 2048 samples with a 25% margin: the quintics'
+/// u-derivatives are smooth and x'(u) stays away from zero on a corner, so the samples are
+/// within a fraction of a percent of the true maximum.
+fn third_derivative_bound(sections: &[Section]) -> Vec<f64> {
+    sections
+        .iter()
+        .map(section_third_derivative_bound)
+        .collect()
+}
+
+fn section_third_derivative_bound(s: &Section) -> f64 {
+    let mut worst: f64 = 0.0;
+    {
+        for i in 0..=2048 {
+            let u = i as f64 / 2048.0;
+            let (x1, x2, x3) = (horner_d1(&s.cx, u), horner_d2(&s.cx, u), d3(&s.cx, u));
+            let (y1, y2, y3) = (horner_d1(&s.cy, u), horner_d2(&s.cy, u), d3(&s.cy, u));
+            if x1 != 0.0 {
+                // d3y/dx3 = ((y''' x' - x''' y') x' - 3 x'' (y'' x' - x'' y')) / x'^5
+                let v = ((y3 * x1 - x3 * y1) * x1 - 3.0 * x2 * (y2 * x1 - x2 * y1)) / x1.powi(5);
+                if !v.is_finite() {
+                    return f64::INFINITY;
+                }
+                worst = worst.max(v.abs());
+            }
+        }
+    }
+    1.25 * worst
+}
+
+fn d3(p: &Poly, u: f64) -> f64 {
+    let c = &p.c;
+    6.0 * c[3] + 24.0 * c[4] * u + 60.0 * c[5] * u * u
+}
+
 /// A `SmoothSegmentedFunction`: sections over [x0, x1], linear outside.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
@@ -228,12 +296,15 @@ pub struct Curve {
     pub y1: f64,
     pub dydx0: f64,
     pub dydx1: f64,
+    /// Upper bounds on |d3y/dx3| over each section (zero on the linear extensions).
+    third_derivative_bounds: Vec<f64>,
 }
 
 impl Curve {
     /// Builds a curve from sections, with the end values and slopes used for extrapolation.
     pub fn new(sections: Vec<Section>, ends: [f64; 6]) -> Curve {
         let [x0, x1, y0, y1, dydx0, dydx1] = ends;
+        let third_derivative_bounds = third_derivative_bound(&sections);
         Curve {
             sections,
             x0,
@@ -242,17 +313,20 @@ impl Curve {
             y1,
             dydx0,
             dydx1,
+            third_derivative_bounds,
         }
     }
 
     /// The same curve with x and y swapped (an inverse), with the given end slopes.
     pub fn swapped(&self) -> Curve {
+        let sections: Vec<Section> = self
+            .sections
+            .iter()
+            .map(|s| Section::new(s.y, s.x))
+            .collect();
         Curve {
-            sections: self
-                .sections
-                .iter()
-                .map(|s| Section::new(s.y, s.x))
-                .collect(),
+            third_derivative_bounds: third_derivative_bound(&sections),
+            sections,
             x0: self.y0,
             x1: self.y1,
             y0: self.x0,
@@ -262,13 +336,27 @@ impl Curve {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn section(&self, x: f64) -> &Section {
         // OpenSim's calcIndex: x0 <= x < x5, the last section also takes its end point.
         self.sections
             .iter()
             .find(|s| x >= s.x[0] && x < s.x[5])
             .unwrap_or(&self.sections[self.sections.len() - 1])
+    }
+
+    /// An upper bound on |d3y/dx3| for x between `a` and `b`: the largest over the sections
+    /// that the interval overlaps.
+    pub fn third_derivative_bound(&self, a: f64, b: f64) -> f64 {
+        let (lo, hi) = (a.min(b), a.max(b));
+        self.sections
+            .iter()
+            .zip(&self.third_derivative_bounds)
+            .filter(|(s, _)| {
+                let (s0, s1) = (s.x[0].min(s.x[5]), s.x[0].max(s.x[5]));
+                hi >= s0 && lo <= s1
+            })
+            .fold(0.0, |m, (_, &b)| m.max(b))
     }
 
     /// Value at x.

@@ -23,7 +23,8 @@ pub struct Equilibrium {
     pub fiber_velocity: f64,
     pub tendon_force: f64,
     pub iterations: usize,
-    /// Remaining force error (N).
+    /// Remaining force error (N): the residual at the last evaluation, or, for a static solve
+    /// that stopped on a bound of the residual at the point it returns, that bound.
     pub error: f64,
 }
 
@@ -95,24 +96,34 @@ impl Millard {
         // the force the fiber develops with a slack-length tendon (the tendon curve inverted):
         // usually a Newton step closer. Both converge to the same root within the same force
         // tolerance.
-        // That stretch delta0 over-shoots (the fiber, shortened by it, pulls less), so it is cut
-        // back by the two stiffnesses in series, delta0 k_t / (k_f + k_t), from the slopes the
-        // same curve evaluations give: a Newton step on the linearised balance, for free.
+        // That stretch delta0 over-shoots (the fiber, shortened by it, pulls less). The stretch
+        // delta with delta = delta_t(F_f(delta)) (tendon stretch at the fiber's force along the
+        // tendon) takes one Halley step from 0 with the slopes and curvatures the same curve
+        // evaluations give (the pennation's own terms left out): for free.
         let mut tl = {
             let l_r = pen.fiber_length(mtu_length, lts).max(self.min_fiber_length);
             let l_rn = l_r / lopt;
-            let (fal, dfal) = c.active_force_length.value_slope(l_rn);
-            let (fpe, dfpe) = c.fiber_force_length.value_slope(l_rn);
+            let (fal, dfal, ddfal) = c.active_force_length.value_slope_curvature(l_rn);
+            let (fpe, dfpe, ddfpe) = c.fiber_force_length.value_slope_curvature(l_rn);
             let cos_r = pen.sin_cos(l_r).1;
             let f = (a * fal + fpe) * cos_r;
             if f > 0.0 {
-                let (tl_n, dtl_n) = c.tendon_force_length_inverse.value_slope(f);
+                let (tl_n, dtl_n, ddtl_n) = c.tendon_force_length_inverse.value_slope_curvature(f);
                 let delta0 = lts * (tl_n - 1.0);
-                // Force per metre (in Fiso): fiber along the tendon, tendon.
+                // In Fiso and metres: the fiber force along the tendon falls by k_f per metre
+                // of stretch and curves by c_f; the stretch per force and its curvature.
                 let k_f = (a * dfal + dfpe) * cos_r * cos_r / lopt;
-                let k_t = 1.0 / (lts * dtl_n);
-                let delta = if k_t.is_finite() && k_t > 0.0 && k_f + k_t > 0.5 * k_t {
-                    delta0 * k_t / (k_f + k_t)
+                let c_f = (a * ddfal + ddfpe) * cos_r * cos_r * cos_r / (lopt * lopt);
+                let (s_t, q_t) = (lts * dtl_n, lts * ddtl_n);
+                let dg = 1.0 + s_t * k_f;
+                let ddg = -(q_t * k_f * k_f + s_t * c_f);
+                let delta = if dg.is_finite() && dg > 0.5 {
+                    let halley = 1.0 + 0.5 * delta0 * ddg / (dg * dg);
+                    if (0.5..=2.0).contains(&halley) {
+                        delta0 / (dg * halley)
+                    } else {
+                        delta0 / dg
+                    }
                 } else {
                     delta0
                 };
@@ -165,23 +176,75 @@ impl Millard {
             let dtl_dlce = -dlceat_dlce;
             let dft_dlce = dft_dtl * dtl_dlce;
             let dferr_dlce = dfmat_dlce - dft_dlce;
-            // The balance's curvature, without the pennation angle's own (small) curvature:
-            // it turns the Newton step into Halley's, which mostly saves the last iteration.
-            let d2ferr_dlce2 = fiso
-                * ((a * ddfal * fv + ddfpe) * cos_phi * inv_lopt * inv_lopt
-                    - ddfse * dtl_dlce * dtl_dlce * inv_lts * inv_lts);
+            // The balance's curvature, the pennation's included (fixed width h: cos' = s^2/(c l),
+            // cos'' = -s^2 (3 + s^2/c^2) / (c l^2), tl' = -1/c, tl'' = s^2 / (c^3 l)), with
+            // the fiber velocity held: it turns the Newton step into Halley's.
+            let (s2, inv_c, inv_l) = (sin_phi * sin_phi, 1.0 / cos_phi, 1.0 / lce);
+            let dcos = s2 * inv_c * inv_l;
+            let ddcos = -s2 * inv_c * inv_l * inv_l * (3.0 + s2 * inv_c * inv_c);
+            let ddtl = s2 * inv_c * inv_c * inv_c * inv_l;
+            let d2fm_dlce2 = fiso * (a * ddfal * fv + ddfpe) * inv_lopt * inv_lopt;
+            let d2ferr_dlce2 = d2fm_dlce2 * cos_phi + 2.0 * dfm_dlce * dcos + fm * ddcos
+                - fiso * (ddfse * inv_c * inv_c * inv_lts * inv_lts + dfse * ddtl * inv_lts);
 
             if ferr.abs() > tol {
+                let mut predicted = None;
                 if dferr_dlce.abs() > f64::EPSILON {
                     // Halley: f f' / (f'^2 - f f''/2), one division on the iteration's chain;
                     // Newton where the curvature term would more than halve or double the step.
                     let d2 = dferr_dlce * dferr_dlce;
                     let den = d2 - 0.5 * ferr * d2ferr_dlce2;
-                    lce -= if (0.5 * d2..=2.0 * d2).contains(&den) {
+                    let halley = (0.5 * d2..=2.0 * d2).contains(&den);
+                    let step = if halley {
                         ferr * dferr_dlce / den
                     } else {
                         ferr / dferr_dlce
                     };
+                    // A static solve stops after a Halley step whose residual is bounded below
+                    // half the tolerance, skipping the evaluation that would only confirm
+                    // it: with N the Newton step and r = -N f'' / (2 f'), the quadratic Taylor
+                    // model leaves f'' N^2 |r| / (2 (1 + r)^2), and the remainder is at most
+                    // max|f'''| |step|^3 / 6 (the local terms of f''' doubled for their change
+                    // over a step under 1e-3 lopt; the curves' third derivatives bounded).
+                    let newton = ferr / dferr_dlce;
+                    if static_solution && halley && step.abs() < 1e-3 * lopt {
+                        let r = -0.5 * newton * d2ferr_dlce2 / dferr_dlce;
+                        let quadratic = 0.5 * d2ferr_dlce2.abs() * newton * newton * r.abs()
+                            / ((1.0 + r) * (1.0 + r));
+                        // f''' = F''' c + 3 F'' c' + 3 F' c'' + F c''' + T''' x'^3 - 3 T'' x' x''
+                        // + T' x''' (F fiber force, T tendon force, x = l c, x' = 1/c,
+                        // x'' = -w / (l c^3), x''' = 3 w / (l^2 c^5), w = sin^2,
+                        // c''' = (3 w^3 / c^5 + 9 w^2 / c^3 + 12 w / c) / l^3).
+                        let (w, ic) = (s2, inv_c);
+                        // The curves' third derivatives bounded over the sections the step
+                        // crosses (fiber and tendon lengths move by step and step / c).
+                        let (l0, l1) = (lce_n, lce_n - step * inv_lopt);
+                        let (t0, t1) = (tl_n, tl_n + step * ic * inv_lts);
+                        let curves = fiso
+                            * ((a * c.active_force_length.third_derivative_bound(l0, l1)
+                                + c.fiber_force_length.third_derivative_bound(l0, l1))
+                                * inv_lopt.powi(3)
+                                * cos_phi
+                                + c.tendon_force_length.third_derivative_bound(t0, t1)
+                                    * inv_lts.powi(3)
+                                    * ic.powi(3));
+                        let dddcos = inv_l.powi(3)
+                            * (3.0 * w.powi(3) * ic.powi(5)
+                                + 9.0 * w * w * ic.powi(3)
+                                + 12.0 * w * ic);
+                        let dddx = 3.0 * w * inv_l * inv_l * ic.powi(5);
+                        let local = 3.0 * (d2fm_dlce2 * dcos).abs()
+                            + 3.0 * (dfm_dlce * ddcos).abs()
+                            + (fm * dddcos).abs()
+                            + 3.0 * (fiso * ddfse * inv_lts * inv_lts).abs() * ic * ddtl
+                            + (fiso * dfse * inv_lts).abs() * dddx;
+                        let cubic = 2.0 * (curves + local) * step.abs().powi(3) / 6.0;
+                        let error = quadratic + cubic;
+                        if error < 0.5 * tol {
+                            predicted = Some(error);
+                        }
+                    }
+                    lce -= step;
                 } else {
                     lce += 0.5 * PERTURBATIONS[iter % PERTURBATIONS.len()] * lopt;
                 }
@@ -192,7 +255,20 @@ impl Millard {
                 (sin_phi, cos_phi) = pen.sin_cos(lce);
                 tl = mtu_length - lce * cos_phi;
                 lce_n = lce * inv_lopt;
+                let dtl_n = tl * inv_lts - tl_n;
                 tl_n = tl * inv_lts;
+                if let Some(error) = predicted.filter(|_| lce > self.min_fiber_length) {
+                    // The tendon force at the new point from the curve's Taylor series: its
+                    // remainder is the T''' term of the residual's bound, under half the tolerance.
+                    return Ok(Equilibrium {
+                        status: EquilibriumStatus::Converged,
+                        fiber_length: lce,
+                        fiber_velocity: 0.0,
+                        tendon_force: (fse + dtl_n * (dfse + 0.5 * dtl_n * ddfse)) * fiso,
+                        iterations: iter + 1,
+                        error,
+                    });
+                }
                 if !static_solution {
                     dtl = if (dfmat_dlceat + dft_dtl).abs() > f64::EPSILON && tl_n > 1.0 {
                         let ke = (dfmat_dlceat * dft_dtl) / (dfmat_dlceat + dft_dtl);
@@ -234,5 +310,54 @@ impl Millard {
             muscle: p.name.clone(),
             what: "initial fiber equilibrium",
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::muscle::millard::MillardParams;
+
+    /// A static solve may stop on its predicted residual without evaluating the curves at the
+    /// point it returns. Evaluated there afresh (the curves' Newton path, not the solver's
+    /// Taylor shortcut), the fiber force along the tendon must balance the tendon force to
+    /// OpenSim's tolerance, and the reported tendon force must be the tendon curve's value.
+    #[test]
+    fn static_solutions_balance_where_they_stop() {
+        let mut stopped_on_prediction = 0;
+        for (i, pennation) in [0.0, 0.15, 0.35].into_iter().enumerate() {
+            for lts_over_lopt in [0.3, 1.5, 4.0] {
+                let lopt = 0.1;
+                let lts = lts_over_lopt * lopt;
+                let name = format!("synthetic_{i}_{lts_over_lopt}");
+                let m = Millard::new(MillardParams::new(&name, 1000.0, lopt, lts, pennation))
+                    .expect("valid");
+                let (fiso, c, pen) = (1000.0, &m.curves, &m.pennation);
+                for k in 0..=20 {
+                    for a in [0.05, 0.4, 1.0] {
+                        let mtu = lts + lopt * (0.6 + 0.05 * k as f64);
+                        let e = m.equilibrium(a, mtu, 0.0).expect("solves");
+                        if e.status != EquilibriumStatus::Converged {
+                            continue;
+                        }
+                        let l = e.fiber_length;
+                        let cos = pen.angle(l).cos();
+                        let fse = c.tendon_force_length.eval((mtu - l * cos) / lts).0;
+                        let fal = c.active_force_length.eval(l / lopt).0;
+                        let fpe = c.fiber_force_length.eval(l / lopt).0;
+                        let a_eff = m.clamp_activation(a);
+                        let balance = fiso * ((a_eff * fal + fpe) * cos - fse);
+                        assert!(
+                            balance.abs() < 1e-8 * fiso,
+                            "{name} a={a} mtu={mtu}: {balance}"
+                        );
+                        assert!((e.tendon_force - fse * fiso).abs() < 5e-9 * fiso);
+                        stopped_on_prediction += usize::from(e.error.abs() < 1e-2 * 1e-8 * fiso);
+                    }
+                }
+            }
+        }
+        // The shortcut is exercised, not only the evaluated stop.
+        assert!(stopped_on_prediction > 100, "{stopped_on_prediction}");
     }
 }
