@@ -20,7 +20,26 @@ use crate::score::{
     table::{Rollout, ScoreTable, Waveforms},
 };
 use crate::sim::Model;
-use crate::solve::{self, ElasticMuscles, InverseOptions, InverseResult, Pipeline};
+use crate::solve::{self, ElasticMuscles, InverseOptions, InverseResult, Pipeline, TrackOptions};
+
+/// How the activations are found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Kinematic replay: inverse dynamics of the reference, muscle redundancy per frame.
+    Inverse,
+    /// Computed muscle control of a forward MuJoCo simulation along the reference.
+    Track,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Inverse => "inverse",
+            Mode::Track => "track",
+        }
+    }
+}
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -28,6 +47,7 @@ pub struct Options {
     pub dataset: String,
     pub models: Vec<String>,
     pub pipelines: Vec<Pipeline>,
+    pub mode: Mode,
     /// Source model the data set's walk is posed on.
     pub source: String,
     pub cycles: usize,
@@ -44,6 +64,7 @@ impl Default for Options {
             dataset: "schwartz2008".into(),
             models: vec!["mm240-2d".into(), "mm240-3d".into()],
             pipelines: vec![Pipeline::Rigid, Pipeline::Elastic],
+            mode: Mode::Inverse,
             source: "mm240-3d".into(),
             cycles: 3,
             frames_per_cycle: 100,
@@ -96,6 +117,18 @@ pub struct Diagnostics {
     pub equilibrium_fallbacks: usize,
     pub solve_ms_per_frame: f64,
     pub fit_ms_per_frame: f64,
+    /// `track` only: simulated seconds completed of the reference's, whether the model fell,
+    /// and the RMS tracking errors (joints in degrees, root position in m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub completed_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fell: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint_tracking_rms_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root_tracking_rms_m: Option<f64>,
 }
 
 /// The run's results.
@@ -132,18 +165,26 @@ pub fn elastic_muscles(model: &Model) -> Result<ElasticMuscles, BenchmarkError> 
     ))
 }
 
-/// Cycles 2.. of a solved reference as waveforms (the first cycle lets activation settle).
-fn waveforms(reference: &Reference, result: &InverseResult, map: &ChannelMap) -> Waveforms {
+/// Cycles 2.. of a solved reference as waveforms (the first cycle lets activation settle), with
+/// the kinematics that were solved for: the reference's, or a tracking run's simulated ones.
+/// A tracking run that fell is scored on its complete cycles; None if it completed none.
+fn waveforms(reference: &Reference, result: &InverseResult, map: &ChannelMap) -> Option<Waveforms> {
     let m = reference.cycle_frames;
-    let cycles = reference.qpos.len() / m;
+    let qpos = result.track.as_ref().map_or(&reference.qpos, |t| &t.qpos);
+    let frames = result.activations.len().min(qpos.len());
+    let cycles = if frames == reference.qpos.len() {
+        frames / m
+    } else {
+        // Frame c m + m of cycle c is the next cycle's first: a cycle is complete with it.
+        frames.saturating_sub(1) / m
+    };
+    if cycles == 0 {
+        return None;
+    }
     let pct: Vec<f64> = (0..=m).map(|k| 100.0 * k as f64 / m as f64).collect();
     let frame = |c: usize, k: usize| {
         let f = c * m + k;
-        if f < reference.qpos.len() {
-            f
-        } else {
-            c * m + k - m
-        }
+        if f < frames { f } else { c * m + k - m }
     };
     let mut w = Waveforms {
         pct_gait: pct,
@@ -165,10 +206,10 @@ fn waveforms(reference: &Reference, result: &InverseResult, map: &ChannelMap) ->
     for j in map.joints.values() {
         if let Some(id) = reference.model.index().joint(&j.coordinate) {
             let adr = reference.model.index().joints[id].qpos_adr;
-            add(&j.coordinate, &|f| reference.qpos[f][adr]);
+            add(&j.coordinate, &|f| qpos[f][adr]);
         }
     }
-    w
+    Some(w)
 }
 
 fn diagnostics(model: &str, bin: &str, reference: &Reference, r: &InverseResult) -> Diagnostics {
@@ -205,6 +246,14 @@ fn diagnostics(model: &str, bin: &str, reference: &Reference, r: &InverseResult)
         frames_needing_reserves: r.needs_reserves.len(),
         solve_ms_per_frame: 1e3 * r.seconds / n,
         fit_ms_per_frame: 1e3 * reference.fit_seconds_per_frame,
+        completed_s: r.track.as_ref().map(|t| t.completed_s),
+        reference_s: r
+            .track
+            .as_ref()
+            .map(|_| reference.qpos.len() as f64 / reference.fps),
+        fell: r.track.as_ref().map(|t| t.fell),
+        joint_tracking_rms_deg: r.track.as_ref().map(|t| t.joint_rms.to_degrees()),
+        root_tracking_rms_m: r.track.as_ref().map(|t| t.root_position_rms_m),
     }
 }
 
@@ -313,11 +362,16 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
         .flat_map(|j| options.pipelines.iter().map(move |&p| (j, p)))
         .collect();
     let inverse_options = InverseOptions::default();
+    let track_options = TrackOptions::default();
     let results: Vec<InverseResult> = solves
         .par_iter()
         .map(|&(j, p)| {
             let m = jobs[j].0;
-            let r = solve::inverse(&references[j], p, elastic[m].as_ref(), &inverse_options);
+            let (reference, e) = (&references[j], elastic[m].as_ref());
+            let r = match options.mode {
+                Mode::Inverse => solve::inverse(reference, p, e, &inverse_options),
+                Mode::Track => solve::track(reference, p, e, &inverse_options, &track_options),
+            };
             progress(&format!(
                 "solved {} {} {}",
                 models[m].0,
@@ -327,7 +381,10 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
             r
         })
         .collect::<Result<_, _>>()?;
-    stages.push(("solve (inverse)".to_owned(), t2.elapsed().as_secs_f64()));
+    stages.push((
+        format!("solve ({})", options.mode.name()),
+        t2.elapsed().as_secs_f64(),
+    ));
 
     let t3 = Instant::now();
     let mut rollouts: BTreeMap<String, Rollout> = BTreeMap::new();
@@ -343,10 +400,9 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
             label: l.clone(),
             bins: BTreeMap::new(),
         });
-        entry.bins.insert(
-            human[b].name.clone(),
-            waveforms(&references[j], result, &map),
-        );
+        if let Some(w) = waveforms(&references[j], result, &map) {
+            entry.bins.insert(human[b].name.clone(), w);
+        }
         diags.push(diagnostics(
             &models[m].0,
             &human[b].name,

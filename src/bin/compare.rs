@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use musclebench::benchmark::{self, Options};
+use musclebench::benchmark::{self, Mode, Options};
 use musclebench::solve::Pipeline;
 use musclebench::{cli, score};
 
@@ -128,12 +128,11 @@ fn run(args: Cli) -> Result<()> {
 }
 
 fn benchmark(a: RunArgs) -> Result<()> {
-    if a.mode != "inverse" {
-        bail!(
-            "--mode {}: only `inverse` (kinematic replay) is built; `track` is tracked in issue #7",
-            a.mode
-        );
-    }
+    let mode = match a.mode.as_str() {
+        "inverse" => Mode::Inverse,
+        "track" => Mode::Track,
+        other => bail!("--mode: unknown mode `{other}` (inverse, track)"),
+    };
     let pipelines = a
         .pipelines
         .iter()
@@ -157,6 +156,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
         dataset: a.dataset.clone(),
         models: a.models.clone(),
         pipelines,
+        mode,
         cycles: a.cycles,
         bins: a.bins.clone(),
         out,
@@ -197,6 +197,19 @@ fn benchmark(a: RunArgs) -> Result<()> {
             d.qp_failures,
             d.solve_ms_per_frame
         );
+        if let (Some(done), Some(total), Some(fell)) = (d.completed_s, d.reference_s, d.fell) {
+            eprintln!(
+                "  {:9} {:7} {:9} tracked {:.2} of {:.2} s{}, joints {:.2} deg RMS, root {:.3} m RMS",
+                "",
+                "",
+                "",
+                done,
+                total,
+                if fell { " (fell)" } else { "" },
+                d.joint_tracking_rms_deg.unwrap_or(f64::NAN),
+                d.root_tracking_rms_m.unwrap_or(f64::NAN)
+            );
+        }
     }
     eprintln!("wall time:");
     for (stage, s) in &outcome.stages {

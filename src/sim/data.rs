@@ -2,7 +2,10 @@
 
 use std::sync::Arc;
 
-use mujoco_rs::mujoco_c::{mj_fwdPosition, mj_fwdVelocity, mj_jac, mj_jacSite, mj_rne};
+use mujoco_rs::mujoco_c::{
+    mj_differentiatePos, mj_fwdPosition, mj_fwdVelocity, mj_integratePos, mj_jac, mj_jacSite,
+    mj_rne,
+};
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -298,6 +301,44 @@ impl Data {
     /// Actuator forces mapped to generalised coordinates.
     pub fn qfrc_actuator(&self) -> &[f64] {
         self.raw.qfrc_actuator()
+    }
+
+    /// The velocity that moves `from` to `to` in unit time (`mj_differentiatePos`): the
+    /// configuration difference in tangent space (quaternions by their logarithm).
+    pub fn differentiate_pos(&self, from: &[f64], to: &[f64]) -> Result<Vec<f64>, SimError> {
+        check(&self.model, "qpos", from, self.model.nq())?;
+        check(&self.model, "qpos", to, self.model.nq())?;
+        let mut out = vec![0.0; self.model.nv()];
+        // SAFETY: both configurations hold nq values and `out` nv, what MuJoCo reads and writes.
+        unsafe {
+            mj_differentiatePos(
+                self.model.raw().ffi(),
+                out.as_mut_ptr(),
+                1.0,
+                from.as_ptr(),
+                to.as_ptr(),
+            );
+        }
+        Ok(out)
+    }
+
+    /// `qpos` moved by velocity `qvel` for `dt` (`mj_integratePos`: quaternions on the sphere).
+    pub fn integrate_pos(&self, qpos: &[f64], qvel: &[f64], dt: f64) -> Result<Vec<f64>, SimError> {
+        check(&self.model, "qpos", qpos, self.model.nq())?;
+        check(&self.model, "qvel", qvel, self.model.nv())?;
+        let mut out = qpos.to_vec();
+        // SAFETY: `out` holds nq values and `qvel` nv, what MuJoCo reads and writes.
+        unsafe {
+            mj_integratePos(self.model.raw().ffi(), out.as_mut_ptr(), qvel.as_ptr(), dt);
+        }
+        Ok(out)
+    }
+
+    /// Contacts MuJoCo detected in the last forward pass, and the sum of their normal forces
+    /// (N; `mj_contactForce`): the vertical ground reaction on a flat floor.
+    pub fn contact_normal_force(&self) -> (usize, f64) {
+        let n = self.raw.ncon().max(0) as usize;
+        (n, (0..n).map(|c| self.raw.contact_force(c)[0]).sum())
     }
 
     /// Sets the applied generalised forces (e.g. forces of a muscle model outside MuJoCo).

@@ -97,6 +97,23 @@ impl Model {
         }
     }
 
+    /// The same model with MuJoCo's actuator forces switched off (`mjDSBL_ACTUATION`): for
+    /// simulations whose muscle forces come from a muscle model outside MuJoCo, applied
+    /// through `qfrc_applied`. Actuator lengths, moments and activations are still computed.
+    pub fn with_actuation_disabled(&self) -> Model {
+        let mut raw = (*self.raw).clone();
+        // SAFETY: a flag in the model's own options; the copy is ours alone.
+        unsafe {
+            raw.ffi_mut().opt.disableflags |=
+                mujoco_rs::mujoco_c::mjtDisableBit::mjDSBL_ACTUATION as i32;
+        }
+        Model {
+            raw: Arc::new(raw),
+            index: Arc::clone(&self.index),
+            label: format!("{} (actuation disabled)", self.label),
+        }
+    }
+
     /// A fresh `mjData` for this model (one per thread).
     pub fn make_data(&self) -> Data {
         Data::new(self.clone())

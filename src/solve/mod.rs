@@ -14,11 +14,19 @@
 //! in the activation held over the frame before, from integrating the fiber state over that
 //! frame (error-controlled), re-linearised once at the solution; the chosen activation then
 //! advances the state. See docs/method.md.
+//!
+//! `track` (`track::track`): the same QP at every step of a forward MuJoCo simulation, at the
+//! simulated state, for the reference's accelerations plus PD feedback, with the ground reaction
+//! from MuJoCo's own contacts (`mj_inverse`); reserves and residuals are applied, as CMC's.
+//! `frame` holds the per-frame problem that both share.
 
+mod frame;
 pub mod inverse;
 pub mod qp;
+pub mod track;
 
 pub use inverse::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, inverse};
+pub use track::{TrackOptions, TrackReport, track};
 
 /// Errors of the solvers.
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,126 @@
+//! `track`: computed muscle control of a forward MuJoCo simulation along the retargeted walk,
+//! checked against physics that no part of the loop asserts by itself: over a periodic gait
+//! cycle the vertical forces on the body average to its weight, and a model without feedback
+//! cannot stay up.
+
+use musclebench::retarget::{self, Reference};
+use musclebench::sim::Model;
+use musclebench::solve::{self, InverseOptions, InverseResult, Pipeline, TrackOptions};
+use musclebench::{benchmark, models};
+
+fn walk(model: &str, cycles: usize, frames: usize) -> Reference {
+    let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    let source = Model::from_file(models::resolve("mm240-3d").unwrap()).unwrap();
+    let target = Model::from_file(models::resolve(model).unwrap()).unwrap();
+    let weights = retarget::fit::read_match(retarget::fit::DEFAULT_MATCH, "default").unwrap();
+    retarget::walk_reference(&source, &target, &bin, cycles, frames, &weights).unwrap()
+}
+
+/// Mean over the last cycle of (MuJoCo's vertical ground reaction, the vertical root residual),
+/// in body weights.
+fn vertical_balance(reference: &Reference, r: &InverseResult, row: &str) -> (f64, f64) {
+    let weight = reference.model.total_mass() * 9.81;
+    let z = r
+        .rows
+        .iter()
+        .position(|n| n == row)
+        .expect("vertical root row");
+    let m = reference.cycle_frames;
+    let last = (r.activations.len() - 1 - m)..(r.activations.len() - 1);
+    let mean = |v: &dyn Fn(usize) -> f64| last.clone().map(v).sum::<f64>() / m as f64 / weight;
+    (mean(&|f| r.vertical_grf[f]), mean(&|f| r.residuals[f][z]))
+}
+
+#[test]
+fn mm240_2d_tracks_the_walk_and_the_ground_carries_its_weight() {
+    let reference = walk("mm240-2d", 2, 50);
+    let elastic = benchmark::elastic_muscles(&reference.model).unwrap();
+    for (pipeline, e) in [(Pipeline::Rigid, None), (Pipeline::Elastic, Some(&elastic))] {
+        let r = solve::track(
+            &reference,
+            pipeline,
+            e,
+            &InverseOptions::default(),
+            &TrackOptions::default(),
+        )
+        .unwrap();
+        let t = r.track.as_ref().unwrap();
+        let what = pipeline.name();
+        assert!(!t.fell, "{what}: fell at {} s", t.completed_s);
+        assert_eq!(r.activations.len(), reference.qpos.len());
+        assert!(t.joint_rms.to_degrees() < 4.0, "{what}: {}", t.joint_rms);
+        assert!(
+            t.root_position_rms_m < 0.05,
+            "{what}: {}",
+            t.root_position_rms_m
+        );
+        // Periodic motion: the mean vertical force equals the weight; MuJoCo's contacts
+        // carry most of it, the residual actuator the rest.
+        let (grf, residual) = vertical_balance(&reference, &r, "pelvis_ty");
+        eprintln!(
+            "{what}: joints {:.2} deg, root {:.3} m, ground {grf:.3} + residual {residual:.3} BW",
+            t.joint_rms.to_degrees(),
+            t.root_position_rms_m
+        );
+        assert!(
+            (grf + residual - 1.0).abs() < 0.1,
+            "{what}: ground {grf:.3} + residual {residual:.3} BW"
+        );
+        assert!(grf > 0.75, "{what}: the ground carries {grf:.3} BW");
+        assert!(
+            r.activations
+                .iter()
+                .flatten()
+                .all(|a| (0.0..=1.0).contains(a)),
+            "{what}: activation outside [0, 1]"
+        );
+    }
+}
+
+#[test]
+fn without_feedback_mm240_3d_falls_and_the_report_says_when() {
+    let reference = walk("mm240-3d", 2, 50);
+    let open_loop = TrackOptions {
+        kp: 0.0,
+        kv: 0.0,
+        ..TrackOptions::default()
+    };
+    let r = solve::track(
+        &reference,
+        Pipeline::Rigid,
+        None,
+        &InverseOptions::default(),
+        &open_loop,
+    )
+    .unwrap();
+    let t = r.track.as_ref().unwrap();
+    let total = reference.qpos.len() as f64 / reference.fps;
+    eprintln!(
+        "without feedback: stood {:.2} of {total:.2} s",
+        t.completed_s
+    );
+    assert!(
+        t.fell,
+        "stood {} of {total} s without feedback",
+        t.completed_s
+    );
+    assert!(t.completed_s < total);
+    // Results end where the simulation stopped, one frame per completed frame.
+    let frames = (t.completed_s * reference.fps).round() as usize + 1;
+    assert_eq!(r.activations.len(), frames);
+    assert_eq!(t.qpos.len(), frames);
+}
+
+#[test]
+fn an_unknown_mode_is_refused_by_name() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_compare"))
+        .args(["--mode", "walk", "--out", "/nonexistent/never-written"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--mode: unknown mode `walk` (inverse, track)"),
+        "{stderr}"
+    );
+}
