@@ -204,10 +204,9 @@ impl Millard {
                     // half the tolerance, skipping the evaluation that would only confirm
                     // it: with N the Newton step and r = -N f'' / (2 f'), the quadratic Taylor
                     // model leaves f'' N^2 |r| / (2 (1 + r)^2), and the remainder is at most
-                    // max|f'''| |step|^3 / 6 (the local terms of f''' doubled for their change
-                    // over a step under 1e-3 lopt; the curves' third derivatives bounded).
+                    // max|f'''| |step|^3 / 6 over the step (bounded below).
                     let newton = ferr / dferr_dlce;
-                    if static_solution && halley && step.abs() < 1e-3 * lopt {
+                    if static_solution && halley && step.abs() < 1e-3 * lce * cos_phi * cos_phi {
                         let r = -0.5 * newton * d2ferr_dlce2 / dferr_dlce;
                         let quadratic = 0.5 * d2ferr_dlce2.abs() * newton * newton * r.abs()
                             / ((1.0 + r) * (1.0 + r));
@@ -220,25 +219,36 @@ impl Millard {
                         // crosses (fiber and tendon lengths move by step and step / c).
                         let (l0, l1) = (lce_n, lce_n - step * inv_lopt);
                         let (t0, t1) = (tl_n, tl_n + step * ic * inv_lts);
-                        let curves = fiso
-                            * ((a * c.active_force_length.third_derivative_bound(l0, l1)
+                        let f3 = fiso
+                            * (a * c.active_force_length.third_derivative_bound(l0, l1)
                                 + c.fiber_force_length.third_derivative_bound(l0, l1))
-                                * inv_lopt.powi(3)
-                                * cos_phi
-                                + c.tendon_force_length.third_derivative_bound(t0, t1)
-                                    * inv_lts.powi(3)
-                                    * ic.powi(3));
+                            * inv_lopt.powi(3);
+                        let t3 = fiso
+                            * c.tendon_force_length.third_derivative_bound(t0, t1)
+                            * inv_lts.powi(3);
+                        // The local factors bounded over the step: F'' moves by at most
+                        // f3 |step|, F' by F'' |step| and so on; the tendon length moves by
+                        // |step| / c. The pennation's factors change by under 1% over a step
+                        // below 1e-3 l c^2 (d c / c = w / (c^2 l) d l), hence the 5% margin.
+                        let d = step.abs();
+                        let f2 = d2fm_dlce2.abs() + f3 * d;
+                        let f1 = dfm_dlce.abs() + f2 * d;
+                        let f0 = fm.abs() + f1 * d;
+                        let t2 = (fiso * ddfse * inv_lts * inv_lts).abs() + t3 * d * ic;
+                        let t1 = (fiso * dfse * inv_lts).abs() + t2 * d * ic;
                         let dddcos = inv_l.powi(3)
                             * (3.0 * w.powi(3) * ic.powi(5)
                                 + 9.0 * w * w * ic.powi(3)
                                 + 12.0 * w * ic);
                         let dddx = 3.0 * w * inv_l * inv_l * ic.powi(5);
-                        let local = 3.0 * (d2fm_dlce2 * dcos).abs()
-                            + 3.0 * (dfm_dlce * ddcos).abs()
-                            + (fm * dddcos).abs()
-                            + 3.0 * (fiso * ddfse * inv_lts * inv_lts).abs() * ic * ddtl
-                            + (fiso * dfse * inv_lts).abs() * dddx;
-                        let cubic = 2.0 * (curves + local) * step.abs().powi(3) / 6.0;
+                        let bound = f3 * cos_phi
+                            + 3.0 * f2 * dcos.abs()
+                            + 3.0 * f1 * ddcos.abs()
+                            + f0 * dddcos
+                            + t3 * ic.powi(3)
+                            + 3.0 * t2 * ic * ddtl
+                            + t1 * dddx;
+                        let cubic = 1.05 * bound * d.powi(3) / 6.0;
                         let error = quadratic + cubic;
                         if error < 0.5 * tol {
                             predicted = Some(error);
