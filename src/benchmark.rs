@@ -269,6 +269,7 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
     let invalid = |e: &dyn std::fmt::Display| BenchmarkError::Invalid(e.to_string());
     // The bins scored against, and the bins walked (Falisse's walk borrows Schwartz's timing:
     // its export has no speed or cadence; see `retarget::dataset_bin`).
+    let mut user_map: Option<PathBuf> = None;
     let (human, walked): (Vec<SpeedBin>, Vec<SpeedBin>) = match options.dataset.as_str() {
         "schwartz2008" => {
             let bins = crate::io::schwartz2008::load()
@@ -282,9 +283,19 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
             let walk = retarget::dataset_bin("falisse2019").map_err(|e| invalid(&e))?;
             (vec![data.bin], vec![walk])
         }
+        path if path.ends_with(".toml") => {
+            let data = crate::emg::dataset::load(Path::new(path)).map_err(|e| invalid(&e))?;
+            user_map = data.map.clone();
+            let walked = data
+                .bins
+                .iter()
+                .map(|b| retarget::walk_bin(b).map_err(|e| invalid(&format!("{path}: {e}"))))
+                .collect::<Result<Vec<_>, _>>()?;
+            (data.bins, walked)
+        }
         other => {
             return Err(BenchmarkError::Invalid(format!(
-                "unknown data set `{other}` (schwartz2008, falisse2019)"
+                "unknown data set `{other}` (schwartz2008, falisse2019, or a data set .toml)"
             )));
         }
     };
@@ -311,7 +322,13 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
         .into_iter()
         .filter(|w| human.iter().any(|h| h.name == w.name))
         .collect();
-    let map = ChannelMap::builtin_for(&options.dataset).expect("built-in map");
+    // A user data set names its channels as Schwartz 2008 does unless it brings a map.
+    let map = match &user_map {
+        Some(p) => ChannelMap::read(p).map_err(|e| invalid(&e))?,
+        None => ChannelMap::builtin_for(&options.dataset)
+            .or_else(|| ChannelMap::builtin_for("schwartz2008"))
+            .expect("built-in map"),
+    };
     let source = Model::from_file(crate::models::resolve(&options.source)?)?;
     let mut models = Vec::new();
     for name in &options.models {

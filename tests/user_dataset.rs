@@ -30,25 +30,37 @@ fn write_synthetic_emg(path: &Path, t0: f64, t1: f64) {
     std::fs::write(path, out).unwrap();
 }
 
+/// Writes `NAME.toml` in `dir`: `head` (bins, angles, emg tables), then one trial on the
+/// example walk's IK and force plates, with the synthetic EMG file and `trial` appended.
+fn write_data_set(dir: &Path, name: &str, head: &str, trial: &str) -> PathBuf {
+    let ik = opensim_convert::Storage::read(gait10("subject01_walk_IK.mot")).unwrap();
+    write_synthetic_emg(
+        &dir.join("synthetic_emg.csv"),
+        ik.time[0],
+        ik.time[ik.time.len() - 1],
+    );
+    let toml = dir.join(format!("{name}.toml"));
+    let text = format!(
+        "{head}[[trial]]\nik = {ik:?}\ngrf = {grf:?}\nemg = \"synthetic_emg.csv\"\n{trial}",
+        ik = gait10("subject01_walk_IK.mot"),
+        grf = gait10("subject01_walk_grf.mot"),
+    );
+    std::fs::write(&toml, text).unwrap();
+    toml
+}
+
 #[test]
 fn a_user_data_set_gives_cycles_of_its_ik_and_emg() {
     let ik = opensim_convert::Storage::read(gait10("subject01_walk_IK.mot")).unwrap();
-    let (t0, t1) = (ik.time[0], ik.time[ik.time.len() - 1]);
     let dir = tempfile::tempdir().unwrap();
-    write_synthetic_emg(&dir.path().join("synthetic_emg.csv"), t0, t1);
-    let toml = dir.path().join("subject01.toml");
-    std::fs::write(
-        &toml,
-        format!(
-            "mass = 72.0\n[bins]\nSlow = [0.0, 1.0]\nFree = [1.0, 1.6]\n\
-             [angles]\n\"Knee Flex/Extension\" = {{ column = \"knee_angle_r\", sign = -1.0 }}\n\
-             [emg]\n\"Rectus Femoris\" = \"SYN\"\n\
-             [[trial]]\nik = {ik:?}\ngrf = {grf:?}\nemg = \"synthetic_emg.csv\"\nspeed = 1.2\n",
-            ik = gait10("subject01_walk_IK.mot"),
-            grf = gait10("subject01_walk_grf.mot"),
-        ),
-    )
-    .unwrap();
+    let toml = write_data_set(
+        dir.path(),
+        "subject01",
+        "mass = 72.0\n[bins]\nSlow = [0.0, 1.0]\nFree = [1.0, 1.6]\n\
+         [angles]\n\"Knee Flex/Extension\" = { column = \"knee_angle_r\", sign = -1.0 }\n\
+         [emg]\n\"Rectus Femoris\" = \"SYN\"\n",
+        "speed = 1.2\n",
+    );
     let d = dataset::load(&toml).unwrap();
     assert_eq!(d.mass, Some(72.0));
     // 1.2 m/s is in the Free range; Slow has no cycles, so it is not a bin.
@@ -144,4 +156,72 @@ fn bad_user_data_sets_name_the_file_and_what_is_wrong() {
         e.contains("synthetic_rates.csv") && e.contains("sampling"),
         "{e}"
     );
+}
+
+#[test]
+fn compare_walks_a_user_data_set_and_scores_against_it() {
+    use musclebench::benchmark::{self, Options};
+    use musclebench::solve::Pipeline;
+    let dir = tempfile::tempdir().unwrap();
+    let toml = write_data_set(
+        dir.path(),
+        "subject01",
+        "[angles]\n\"Hip Flex/Extension\" = { column = \"hip_flexion_r\", sign = 1.0 }\n\
+         \"Knee Flex/Extension\" = { column = \"knee_angle_r\", sign = -1.0 }\n\
+         \"Ankle Dorsi/Plantarflexion\" = { column = \"ankle_angle_r\", sign = 1.0 }\n\
+         [emg]\n\"Rectus Femoris\" = \"SYN\"\n",
+        "bin = \"Free\"\n",
+    );
+    let o = Options {
+        dataset: toml.display().to_string(),
+        models: vec!["mm240-2d".into()],
+        pipelines: vec![Pipeline::Rigid],
+        cycles: 2,
+        out: dir.path().join("out"),
+        ..Options::default()
+    };
+    let outcome = benchmark::run(&o, &|_| {}).unwrap();
+    let row = |name: &str| {
+        let r = outcome.table.rows.iter().find(|r| r.channel == name);
+        r.unwrap_or_else(|| panic!("no row {name}")).pooled[0]
+    };
+    // The walk is made from the data set's own sagittal angles, so its kinematics follow them
+    // up to the walk's Fourier fit and retargeting (degrees).
+    for ch in [
+        "Hip Flex/Extension",
+        "Knee Flex/Extension",
+        "Ankle Dorsi/Plantarflexion",
+    ] {
+        let c = row(ch);
+        let (rmse, r) = (c.rmse.unwrap(), c.r.unwrap());
+        eprintln!("{ch}: RMSE {rmse:.2} deg, r {r:.3}");
+        assert!(rmse < 3.0 && r > 0.95, "{ch}: RMSE {rmse} deg, r {r}");
+    }
+    // The EMG channel is scored: a finite RMSE and a correlation in [-1, 1].
+    let c = row("Rectus Femoris");
+    assert!(c.rmse.unwrap().is_finite() && (-1.0..=1.0).contains(&c.r.unwrap()));
+}
+
+#[test]
+fn compare_refuses_a_user_data_set_it_cannot_walk_naming_file_bin_and_channel() {
+    use musclebench::benchmark::{self, Options};
+    let dir = tempfile::tempdir().unwrap();
+    let toml = write_data_set(
+        dir.path(),
+        "knee_only",
+        "[angles]\n\"Knee Flex/Extension\" = { column = \"knee_angle_r\", sign = -1.0 }\n",
+        "bin = \"Free\"\n",
+    );
+    let o = Options {
+        dataset: toml.display().to_string(),
+        models: vec!["mm240-2d".into()],
+        out: dir.path().join("out"),
+        ..Options::default()
+    };
+    let e = benchmark::run(&o, &|_| {}).unwrap_err().to_string();
+    assert!(
+        e.contains("knee_only.toml") && e.contains("`Free`") && e.contains("Hip Flex/Extension"),
+        "{e}"
+    );
+    assert!(!dir.path().join("out").exists(), "no partial output");
 }

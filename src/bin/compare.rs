@@ -23,8 +23,9 @@ struct Cli {
 
 #[derive(Args)]
 struct RunArgs {
-    /// Data set walked and scored: schwartz2008 (default) or falisse2019 (a user data set TOML
-    /// is scored with `compare score --human`, not walked).
+    /// Data set walked and scored: schwartz2008 (default), falisse2019, or a user data set
+    /// TOML (its bins' hip, knee and ankle flexion waveforms walked with Schwartz 2008's Free
+    /// timing; see docs/method.md).
     #[arg(long, default_value = "schwartz2008")]
     dataset: String,
     /// Models, comma-separated.

@@ -485,18 +485,6 @@ pub fn dataset_bin(motion: &str) -> Result<SpeedBin, RetargetError> {
 fn falisse_walk_bin() -> Result<SpeedBin, RetargetError> {
     let data = crate::io::falisse2019::read(&crate::io::falisse2019::default_path())
         .map_err(|e| RetargetError::Data(e.to_string()))?;
-    let free = dataset_bin("schwartz2008:Free")?;
-    let closed = |b: &Band, sign: f64| {
-        let mut pct_gait = b.pct_gait.clone();
-        let mut mean: Vec<f64> = b.mean.iter().map(|x| sign * x).collect();
-        let mut sd = b.sd.clone();
-        if pct_gait.last().is_some_and(|&p| p < 100.0) {
-            pct_gait.push(100.0);
-            mean.push(mean[0]);
-            sd.push(sd[0]);
-        }
-        Band { pct_gait, mean, sd }
-    };
     let mut angles = BTreeMap::new();
     for (from, to, sign) in [
         ("hip_flexion", walk::LEG_CHANNELS[0].0, 1.0),
@@ -507,25 +495,72 @@ fn falisse_walk_bin() -> Result<SpeedBin, RetargetError> {
             data.bin.angles.get(from).ok_or_else(|| {
                 RetargetError::Data(format!("falisse2019 has no `{from}` angles"))
             })?;
-        angles.insert(to.to_owned(), closed(b, sign));
+        let mean = b.mean.iter().map(|x| sign * x).collect();
+        angles.insert(to.to_owned(), Band { mean, ..b.clone() });
     }
-    let zero = |b: &Band| Band {
-        pct_gait: b.pct_gait.clone(),
-        mean: vec![0.0; b.mean.len()],
-        sd: vec![0.0; b.mean.len()],
+    walk_bin(&SpeedBin {
+        name: crate::io::falisse2019::BIN.to_owned(),
+        emg: data.bin.emg,
+        angles,
+        gait: None,
+    })
+}
+
+/// A data set's speed bin as a walk: its angle waveforms under the walk's channel names (the
+/// Schwartz 2008 names), each closed at 100 % by its first sample; the hip's frontal and
+/// transverse angles and the pelvic tilt held at zero where the bin has none. A bin without
+/// speed and cadence (a user data set, Falisse 2019's export) walks with Schwartz 2008's Free
+/// timing (self-selected speed, dimensionless after Hof, so scaled to the model's leg length).
+pub fn walk_bin(bin: &SpeedBin) -> Result<SpeedBin, RetargetError> {
+    let closed = |b: &Band| {
+        let mut b = b.clone();
+        if b.pct_gait.last().is_some_and(|&p| p < 100.0) {
+            b.pct_gait.push(100.0);
+            b.mean.push(b.mean[0]);
+            b.sd.push(b.sd[0]);
+        }
+        b
     };
-    let flat = zero(&angles[walk::LEG_CHANNELS[0].0]);
+    let sagittal = [0, 3, 4].map(|i| walk::LEG_CHANNELS[i].0);
+    let mut angles = BTreeMap::new();
+    for ch in sagittal {
+        let b = bin.angles.get(ch).ok_or_else(|| {
+            RetargetError::Data(format!(
+                "speed bin `{}` has no `{ch}` angles to walk (it needs {})",
+                bin.name,
+                sagittal.join(", ")
+            ))
+        })?;
+        angles.insert(ch.to_owned(), closed(b));
+    }
+    let flat = {
+        let b = &angles[sagittal[0]];
+        Band {
+            pct_gait: b.pct_gait.clone(),
+            mean: vec![0.0; b.mean.len()],
+            sd: vec![0.0; b.mean.len()],
+        }
+    };
     for ch in [
         walk::LEG_CHANNELS[1].0,
         walk::LEG_CHANNELS[2].0,
         walk::PELVIC_TILT,
     ] {
-        angles.insert(ch.to_owned(), flat.clone());
+        let band = bin
+            .angles
+            .get(ch)
+            .map(closed)
+            .unwrap_or_else(|| flat.clone());
+        angles.insert(ch.to_owned(), band);
     }
+    let gait = match bin.gait {
+        Some(g) => Some(g),
+        None => dataset_bin("schwartz2008:Free")?.gait,
+    };
     Ok(SpeedBin {
-        name: crate::io::falisse2019::BIN.to_owned(),
-        emg: data.bin.emg,
+        name: bin.name.clone(),
+        emg: bin.emg.clone(),
         angles,
-        gait: free.gait,
+        gait,
     })
 }
