@@ -143,15 +143,47 @@ pub struct Outcome {
 
 /// The label a model/pipeline pair has in the tables.
 pub fn label(model: &Model, pipeline: Pipeline) -> String {
-    let name = model.label().rsplit('/').next().unwrap_or_default();
+    let (path, scaled) = match model.label().split_once(SCALED) {
+        Some((path, _)) => (path.trim_end(), " scaled"),
+        None => (model.label(), ""),
+    };
+    let name = path.rsplit('/').next().unwrap_or_default();
     let base = name
         .split('-')
         .take(2)
         .collect::<Vec<_>>()
         .join("-")
         .to_uppercase();
-    format!("{base} {}", pipeline.name())
+    format!("{base}{scaled} {}", pipeline.name())
 }
+
+/// `name` scaled by `factors` (to `mass` kg when given), compiled from memory; its label says
+/// so, which [`label`] reads.
+fn scaled_model(
+    name: &str,
+    factors: &crate::mjcf::ScaleFactors,
+    mass: Option<f64>,
+) -> Result<Model, crate::mjcf::MjcfError> {
+    let path =
+        crate::models::resolve(name).map_err(|e| crate::mjcf::MjcfError::Invalid(e.to_string()))?;
+    let mut doc = crate::mjcf::Document::load(&path)?;
+    let source = Path::new(&factors.source)
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    crate::mjcf::scale(
+        &mut doc,
+        factors,
+        mass,
+        &mut crate::mjcf::EditLog::default(),
+    )?;
+    doc.label = format!("{} {SCALED} {source})", doc.label);
+    doc.compile()
+}
+
+/// What a scaled model's label carries, and its name's suffix.
+const SCALED: &str = "(scaled by";
+const SCALED_SUFFIX: &str = "-scaled";
 
 /// Millard muscles for the elastic pipeline: the rigid muscle's own force, optimal fiber and
 /// tendon slack lengths (from the MJCF), so the two pipelines differ in the tendon only.
@@ -270,6 +302,7 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
     // The bins scored against, and the bins walked (Falisse's walk borrows Schwartz's timing:
     // its export has no speed or cadence; see `retarget::dataset_bin`).
     let mut user_map: Option<PathBuf> = None;
+    let mut user_scale: Option<(PathBuf, Option<f64>)> = None;
     let (human, walked): (Vec<SpeedBin>, Vec<SpeedBin>) = match options.dataset.as_str() {
         "schwartz2008" => {
             let bins = crate::io::schwartz2008::load()
@@ -286,6 +319,7 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
         path if path.ends_with(".toml") => {
             let data = crate::emg::dataset::load(Path::new(path)).map_err(|e| invalid(&e))?;
             user_map = data.map.clone();
+            user_scale = data.scale.clone().map(|f| (f, data.mass));
             let walked = data
                 .bins
                 .iter()
@@ -337,6 +371,18 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
             Model::from_file(crate::models::resolve(name)?)?,
         ));
     }
+    // A data set that gives the subject's scale factors adds each model scaled by them, and
+    // walks them on the source scaled the same way (so the walk's speed and stride follow the
+    // scaled leg length).
+    let mut scaled_source = None;
+    if let Some((factors, mass)) = &user_scale {
+        let f = crate::mjcf::read_factors(factors).map_err(|e| invalid(&e))?;
+        let scaled = |name: &str| scaled_model(name, &f, *mass).map_err(|e| invalid(&e));
+        scaled_source = Some(scaled(&options.source)?);
+        for name in &options.models {
+            models.push((format!("{name}{SCALED_SUFFIX}"), scaled(name)?));
+        }
+    }
     let weights = fit::read_match(fit::DEFAULT_MATCH, "default match table")?;
     stages.push((
         "load data and models".to_owned(),
@@ -350,8 +396,12 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
     let references: Vec<Reference> = jobs
         .par_iter()
         .map(|&(m, b)| {
+            let from = match &scaled_source {
+                Some(s) if models[m].0.ends_with(SCALED_SUFFIX) => s,
+                _ => &source,
+            };
             let r = retarget::walk_reference(
-                &source,
+                from,
                 &models[m].1,
                 &walked[b],
                 options.cycles,

@@ -158,18 +158,20 @@ fn bad_user_data_sets_name_the_file_and_what_is_wrong() {
     );
 }
 
-#[test]
-fn compare_walks_a_user_data_set_and_scores_against_it() {
+/// `compare` (MM240-2D, rigid, two cycles) on a data set of the example walk's hip, knee and
+/// ankle angles and the synthetic EMG as Rectus Femoris, its TOML opening with `head`.
+fn compare_on_sagittal_angles(dir: &Path, head: &str) -> musclebench::benchmark::Outcome {
     use musclebench::benchmark::{self, Options};
     use musclebench::solve::Pipeline;
-    let dir = tempfile::tempdir().unwrap();
     let toml = write_data_set(
-        dir.path(),
+        dir,
         "subject01",
-        "[angles]\n\"Hip Flex/Extension\" = { column = \"hip_flexion_r\", sign = 1.0 }\n\
-         \"Knee Flex/Extension\" = { column = \"knee_angle_r\", sign = -1.0 }\n\
-         \"Ankle Dorsi/Plantarflexion\" = { column = \"ankle_angle_r\", sign = 1.0 }\n\
-         [emg]\n\"Rectus Femoris\" = \"SYN\"\n",
+        &format!(
+            "{head}[angles]\n\"Hip Flex/Extension\" = {{ column = \"hip_flexion_r\", sign = 1.0 }}\n\
+             \"Knee Flex/Extension\" = {{ column = \"knee_angle_r\", sign = -1.0 }}\n\
+             \"Ankle Dorsi/Plantarflexion\" = {{ column = \"ankle_angle_r\", sign = 1.0 }}\n\
+             [emg]\n\"Rectus Femoris\" = \"SYN\"\n"
+        ),
         "bin = \"Free\"\n",
     );
     let o = Options {
@@ -177,10 +179,16 @@ fn compare_walks_a_user_data_set_and_scores_against_it() {
         models: vec!["mm240-2d".into()],
         pipelines: vec![Pipeline::Rigid],
         cycles: 2,
-        out: dir.path().join("out"),
+        out: dir.join("out"),
         ..Options::default()
     };
-    let outcome = benchmark::run(&o, &|_| {}).unwrap();
+    benchmark::run(&o, &|_| {}).unwrap()
+}
+
+#[test]
+fn compare_walks_a_user_data_set_and_scores_against_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let outcome = compare_on_sagittal_angles(dir.path(), "");
     let row = |name: &str| {
         let r = outcome.table.rows.iter().find(|r| r.channel == name);
         r.unwrap_or_else(|| panic!("no row {name}")).pooled[0]
@@ -224,4 +232,51 @@ fn compare_refuses_a_user_data_set_it_cannot_walk_naming_file_bin_and_channel() 
         "{e}"
     );
     assert!(!dir.path().join("out").exists(), "no partial output");
+}
+
+#[test]
+fn a_data_set_with_scale_factors_adds_the_scaled_models_walked_at_their_own_size() {
+    let dir = tempfile::tempdir().unwrap();
+    // Synthetic factors (named so): the whole body 10% larger.
+    std::fs::write(dir.path().join("synthetic_scale.toml"), "default = 1.1\n").unwrap();
+    let outcome = compare_on_sagittal_angles(dir.path(), "scale = \"synthetic_scale.toml\"\n");
+    assert_eq!(
+        outcome.table.models,
+        ["MM240-2D rigid", "MM240-2D scaled rigid"]
+    );
+    let d = |model: &str| {
+        outcome
+            .diagnostics
+            .iter()
+            .find(|d| d.model == model)
+            .unwrap_or_else(|| panic!("no diagnostics for {model}"))
+    };
+    let (plain, scaled) = (d("mm240-2d"), d("mm240-2d-scaled"));
+    // Hof's dimensionless walk: speed scales with sqrt(leg length), stride time too.
+    let ratio = 1.1_f64.sqrt();
+    assert!(
+        (scaled.speed_m_per_s / plain.speed_m_per_s - ratio).abs() < 1e-6,
+        "speeds {} {}",
+        plain.speed_m_per_s,
+        scaled.speed_m_per_s
+    );
+    assert!((scaled.stride_time_s / plain.stride_time_s - ratio).abs() < 1e-6);
+    // Both are scored, and the scaled model follows the subject's knee as the plain one does.
+    let knee = outcome
+        .table
+        .rows
+        .iter()
+        .find(|r| r.channel == "Knee Flex/Extension")
+        .unwrap();
+    for cell in &knee.pooled {
+        let (rmse, r) = (cell.rmse.unwrap(), cell.r.unwrap());
+        assert!(rmse < 3.0 && r > 0.95, "knee RMSE {rmse} deg, r {r}");
+    }
+    for row in &outcome.table.rows {
+        for cell in &row.pooled {
+            if let Some(r) = cell.r {
+                assert!((-1.0..=1.0).contains(&r), "{}: {r}", row.channel);
+            }
+        }
+    }
 }

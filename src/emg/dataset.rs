@@ -13,6 +13,8 @@
 //! values is normalised per channel by the peak of its mean cycle over the whole data set.
 //!
 //! ```toml
+//! mass = 72.0               # optional: subject mass (kg)
+//! scale = "subject01_scale.toml"  # optional: scale factors (ScaleSet .xml or factors TOML)
 //! [bins]                    # optional: name = [lowest, highest) speed in m/s
 //! Free = [1.0, 1.5]
 //! [angles]                  # channel = { column, sign }
@@ -62,6 +64,9 @@ struct File {
     mass: Option<f64>,
     /// A channel map TOML (model muscles and coordinates to these channels).
     map: Option<PathBuf>,
+    /// The subject's scale factors: an OpenSim ScaleTool `<ScaleSet>` .xml or a factors TOML
+    /// (`mjcf scale`'s formats); `compare` adds each model scaled by them.
+    scale: Option<PathBuf>,
     trial: Vec<Trial>,
 }
 
@@ -192,6 +197,8 @@ pub struct UserDataset {
     pub mass: Option<f64>,
     /// The channel map the TOML names, resolved against its folder.
     pub map: Option<PathBuf>,
+    /// The subject's scale-factor file, resolved against the TOML's folder.
+    pub scale: Option<PathBuf>,
 }
 
 /// Columns over time, from a Storage file or a CSV with a `time` column.
@@ -456,6 +463,7 @@ pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
         bins,
         mass: f.mass,
         map: f.map.map(|m| dir.join(m)),
+        scale: f.scale.map(|m| dir.join(m)),
     })
 }
 
