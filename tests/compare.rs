@@ -280,3 +280,28 @@ fn the_qp_converges_on_every_frame_of_a_3d_walk_with_contacts() {
             .all(|a| (0.0..=1.0).contains(a))
     );
 }
+
+#[test]
+fn one_and_two_threads_give_the_same_bytes() {
+    // The elastic secants run in parallel over muscles inside each frame, the solves in
+    // parallel over bins and pipelines: neither may change a result.
+    let dir = tempfile::tempdir().unwrap();
+    let run = |threads: usize| {
+        let out = dir.path().join(format!("t{threads}"));
+        let o = Options {
+            models: vec!["mm240-2d".into()],
+            bins: Some(vec!["Free".into()]),
+            cycles: 2,
+            frames_per_cycle: 50,
+            out: out.clone(),
+            ..Options::default()
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| benchmark::run(&o, &|_| {}).unwrap());
+        std::fs::read(out.join("results.csv")).unwrap()
+    };
+    assert_eq!(run(1), run(2));
+}

@@ -4,6 +4,7 @@
 //! activations and the feet's ground reaction (see the module doc of `solve`).
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use super::SolveError;
 use super::inverse::{ElasticMuscles, InverseOptions, Pipeline};
@@ -184,6 +185,42 @@ pub(crate) fn step_fiber(
     let fiber = st.at(dt)[1];
     let out = m.outputs(a, fiber, to.0, to.1)?;
     Ok((fiber, out.tendon_force))
+}
+
+/// The secant line (slope, offset) of muscle `m`'s tendon force in the activation around
+/// `around`, and how many of its equilibria fell back to a rigid tendon.
+fn elastic_line(
+    mm: &Millard,
+    stiff: &Millard,
+    fibers: Fibers<'_>,
+    m: usize,
+    lengths: &[(f64, f64)],
+    around: f64,
+    dt: f64,
+) -> Result<(f64, f64, usize), SolveError> {
+    let (l, vel) = lengths[m];
+    let a0 = around.clamp(mm.min_activation, 1.0);
+    // Wide enough that the integrator's error (its tolerance, ~1e-3 Fiso) stays small against
+    // the force difference; the second pass relinearises around the solution, so the width
+    // costs little accuracy.
+    let h = 0.02;
+    let (lo, hi) = ((a0 - h).max(mm.min_activation), (a0 + h).min(1.0));
+    let mut fallbacks = 0;
+    let mut tension = |act: f64| -> Result<f64, SolveError> {
+        match fibers {
+            Fibers::Previous(st, before) => {
+                Ok(step_fiber(mm, st[m], before[m], lengths[m], dt, act)?.1)
+            }
+            Fibers::Now(st) => {
+                let ahead = (l + vel * dt, vel);
+                Ok(step_fiber(mm, st[m], lengths[m], ahead, dt, act)?.1)
+            }
+            Fibers::Equilibrium => elastic_tension(mm, stiff, act, l, vel, &mut fallbacks),
+        }
+    };
+    let (tl, th, t0) = (tension(lo)?, tension(hi)?, tension(a0)?);
+    let slope = ((th - tl) / (hi - lo)).max(0.0);
+    Ok((slope, t0 - slope * a0, fallbacks))
 }
 
 impl<'a> Redundancy<'a> {
@@ -414,37 +451,27 @@ impl<'a> Redundancy<'a> {
         let mut solution = None;
         for _ in 0..passes {
             let mut cc = rhs.clone();
-            for m in 0..nm {
-                let (l, vel) = lengths[m];
-                // Tension = offset + slope a (>= 0); actuator force is its negative.
-                let (slope, offset) = match pipeline {
-                    Pipeline::Rigid => (-self.rigid[m].gain(l, vel), -self.rigid[m].bias(l)),
-                    Pipeline::Elastic => {
-                        let mm = &self.elastic.expect("checked").0[m];
-                        let a0 = around[m].clamp(mm.min_activation, 1.0);
-                        // Wide enough that the integrator's error (its tolerance, ~1e-3 Fiso)
-                        // stays small against the force difference; the second pass relinearises
-                        // around the solution, so the width costs little accuracy.
-                        let h = 0.02;
-                        let (lo, hi) = ((a0 - h).max(mm.min_activation), (a0 + h).min(1.0));
-                        let (stiff, fb) = (&self.stiff[m], &mut self.fallbacks);
-                        let mut tension = |act: f64| -> Result<f64, SolveError> {
-                            match fibers {
-                                Fibers::Previous(st, before) => {
-                                    Ok(step_fiber(mm, st[m], before[m], lengths[m], dt, act)?.1)
-                                }
-                                Fibers::Now(st) => {
-                                    let ahead = (l + vel * dt, vel);
-                                    Ok(step_fiber(mm, st[m], lengths[m], ahead, dt, act)?.1)
-                                }
-                                Fibers::Equilibrium => elastic_tension(mm, stiff, act, l, vel, fb),
-                            }
-                        };
-                        let (tl, th, t0) = (tension(lo)?, tension(hi)?, tension(a0)?);
-                        let slope = ((th - tl) / (hi - lo)).max(0.0);
-                        (slope, t0 - slope * a0)
-                    }
-                };
+            // Tension = offset + slope a (>= 0) per muscle; actuator force is its negative.
+            // The elastic secants (three fiber integrations a muscle) run in parallel, each
+            // muscle on its own, so the result does not depend on the thread count.
+            let lines: Vec<(f64, f64, usize)> = match pipeline {
+                Pipeline::Rigid => (0..nm)
+                    .map(|m| {
+                        let (l, vel) = lengths[m];
+                        (-self.rigid[m].gain(l, vel), -self.rigid[m].bias(l), 0)
+                    })
+                    .collect(),
+                Pipeline::Elastic => {
+                    let ms = &self.elastic.expect("checked").0;
+                    let (stiff, lengths, around) = (&self.stiff, &lengths, &around);
+                    (0..nm)
+                        .into_par_iter()
+                        .map(|m| elastic_line(&ms[m], &stiff[m], fibers, m, lengths, around[m], dt))
+                        .collect::<Result<_, _>>()?
+                }
+            };
+            for (m, &(slope, offset, fallbacks)) in lines.iter().enumerate() {
+                self.fallbacks += fallbacks;
                 bmat.set_column(m, &(&gm[m] * -slope));
                 cc.axpy(offset, &gm[m], 1.0);
             }

@@ -1,5 +1,7 @@
 //! Kinematic replay: inverse dynamics and the muscle-redundancy QP frame by frame.
 
+use rayon::prelude::*;
+
 use super::SolveError;
 use super::frame::{Fibers, Redundancy, equilibrium_fiber, excitation, step_fiber};
 use crate::muscle::millard::Millard;
@@ -155,7 +157,9 @@ pub fn inverse(
         });
         if pipeline == Pipeline::Elastic {
             let ms = &elastic.expect("checked by Redundancy::new").0;
+            // Each muscle's state advances on its own, in parallel.
             let next: Vec<f64> = (0..nm)
+                .into_par_iter()
                 .map(|m| match &state {
                     Some(st) => {
                         let act = a[m].max(ms[m].min_activation);
