@@ -113,6 +113,9 @@ pub struct Diagnostics {
     pub mean_vertical_grf_bw: f64,
     pub qp_failures: usize,
     pub frames_needing_reserves: usize,
+    /// Those frames, and the frames whose QP did not converge, as inclusive ranges.
+    pub reserve_frame_ranges: Vec<[usize; 2]>,
+    pub qp_failure_ranges: Vec<[usize; 2]>,
     /// Elastic equilibria evaluated with a rigid tendon because they had no solution.
     pub equilibrium_fallbacks: usize,
     pub solve_ms_per_frame: f64,
@@ -276,6 +279,8 @@ fn diagnostics(model: &str, bin: &str, reference: &Reference, r: &InverseResult)
         qp_failures: r.failures.len(),
         equilibrium_fallbacks: r.equilibrium_fallbacks,
         frames_needing_reserves: r.needs_reserves.len(),
+        reserve_frame_ranges: frame_ranges(&r.needs_reserves),
+        qp_failure_ranges: frame_ranges(&r.failures),
         solve_ms_per_frame: 1e3 * r.seconds / n,
         fit_ms_per_frame: 1e3 * reference.fit_seconds_per_frame,
         completed_s: r.track.as_ref().map(|t| t.completed_s),
@@ -287,6 +292,18 @@ fn diagnostics(model: &str, bin: &str, reference: &Reference, r: &InverseResult)
         joint_tracking_rms_deg: r.track.as_ref().map(|t| t.joint_rms.to_degrees()),
         root_tracking_rms_m: r.track.as_ref().map(|t| t.root_position_rms_m),
     }
+}
+
+/// Ascending frame indices as inclusive runs of consecutive frames.
+pub fn frame_ranges(frames: &[usize]) -> Vec<[usize; 2]> {
+    let mut out: Vec<[usize; 2]> = Vec::new();
+    for &f in frames {
+        match out.last_mut() {
+            Some(r) if f == r[1] + 1 => r[1] = f,
+            _ => out.push([f, f]),
+        }
+    }
+    out
 }
 
 /// Runs the benchmark; `progress` is told each finished unit of work.
@@ -510,4 +527,16 @@ pub fn fresh_folder(base: &Path) -> PathBuf {
         .map(|i| PathBuf::from(format!("{}-{i}", base.display())))
         .find(|p| !p.exists())
         .expect("some free name")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn frame_ranges_join_consecutive_frames() {
+        assert_eq!(
+            super::frame_ranges(&[3, 4, 5, 9, 12, 13]),
+            [[3, 5], [9, 9], [12, 13]]
+        );
+        assert!(super::frame_ranges(&[]).is_empty());
+    }
 }

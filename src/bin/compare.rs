@@ -198,6 +198,34 @@ fn benchmark(a: RunArgs) -> Result<()> {
             d.qp_failures,
             d.solve_ms_per_frame
         );
+        let show = |ranges: &[[usize; 2]]| {
+            let parts: Vec<String> = ranges
+                .iter()
+                .map(|[a, b]| {
+                    if a == b {
+                        format!("{a}")
+                    } else {
+                        format!("{a}-{b}")
+                    }
+                })
+                .collect();
+            parts.join(", ")
+        };
+        if !d.reserve_frame_ranges.is_empty() {
+            eprintln!(
+                "  {:27} reserves over 1 N m on frames {} (of {})",
+                "",
+                show(&d.reserve_frame_ranges),
+                d.frames
+            );
+        }
+        if !d.qp_failure_ranges.is_empty() {
+            eprintln!(
+                "  {:27} QP not converged on frames {}",
+                "",
+                show(&d.qp_failure_ranges)
+            );
+        }
         if let (Some(done), Some(total), Some(fell)) = (d.completed_s, d.reference_s, d.fell) {
             eprintln!(
                 "  {:9} {:7} {:9} tracked {:.2} of {:.2} s{}, joints {:.2} deg RMS, root {:.3} m RMS",
