@@ -306,8 +306,20 @@ pub fn frame_ranges(frames: &[usize]) -> Vec<[usize; 2]> {
     out
 }
 
-/// Runs the benchmark; `progress` is told each finished unit of work.
-pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcome, BenchmarkError> {
+/// What [`run`] tells its caller as it goes.
+#[derive(Debug, Clone, Copy)]
+pub enum Progress<'a> {
+    /// A stage begins, with this many units of work.
+    Stage { name: &'a str, units: usize },
+    /// A unit of the current stage finished.
+    Done(&'a str),
+}
+
+/// Runs the benchmark; `progress` is told each stage and each finished unit of work.
+pub fn run(
+    options: &Options,
+    progress: &(dyn Fn(Progress<'_>) + Sync),
+) -> Result<Outcome, BenchmarkError> {
     if options.out.exists() && !options.force {
         return Err(BenchmarkError::Score(score::RunError::Io(
             crate::io::IoError::Exists(options.out.clone()),
@@ -410,6 +422,10 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
     let jobs: Vec<(usize, usize)> = (0..models.len())
         .flat_map(|m| (0..human.len()).map(move |b| (m, b)))
         .collect();
+    progress(Progress::Stage {
+        name: "retarget",
+        units: jobs.len(),
+    });
     let references: Vec<Reference> = jobs
         .par_iter()
         .map(|&(m, b)| {
@@ -425,7 +441,10 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
                 options.frames_per_cycle,
                 &weights,
             );
-            progress(&format!("retargeted {} {}", models[m].0, human[b].name));
+            progress(Progress::Done(&format!(
+                "{} {}",
+                models[m].0, human[b].name
+            )));
             r
         })
         .collect::<Result<_, _>>()?;
@@ -447,6 +466,11 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
         .collect();
     let inverse_options = InverseOptions::default();
     let track_options = TrackOptions::default();
+    let stage = format!("solve ({})", options.mode.name());
+    progress(Progress::Stage {
+        name: &stage,
+        units: solves.len(),
+    });
     let results: Vec<InverseResult> = solves
         .par_iter()
         .map(|&(j, p)| {
@@ -456,19 +480,16 @@ pub fn run(options: &Options, progress: &(dyn Fn(&str) + Sync)) -> Result<Outcom
                 Mode::Inverse => solve::inverse(reference, p, e, &inverse_options),
                 Mode::Track => solve::track(reference, p, e, &inverse_options, &track_options),
             };
-            progress(&format!(
-                "solved {} {} {}",
+            progress(Progress::Done(&format!(
+                "{} {} {}",
                 models[m].0,
                 p.name(),
                 human[jobs[j].1].name
-            ));
+            )));
             r
         })
         .collect::<Result<_, _>>()?;
-    stages.push((
-        format!("solve ({})", options.mode.name()),
-        t2.elapsed().as_secs_f64(),
-    ));
+    stages.push((stage, t2.elapsed().as_secs_f64()));
 
     let t3 = Instant::now();
     let mut rollouts: BTreeMap<String, Rollout> = BTreeMap::new();

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use musclebench::benchmark::{self, Mode, Options};
+use musclebench::benchmark::{self, Mode, Options, Progress};
 use musclebench::solve::Pipeline;
 use musclebench::{cli, score};
 
@@ -170,16 +170,37 @@ fn benchmark(a: RunArgs) -> Result<()> {
             .build_global()
             .context("setting up the worker threads")?;
     }
-    let bins = options.bins.as_ref().map(|b| b.len()).unwrap_or(5);
-    let units = (options.models.len() * bins * (1 + options.pipelines.len())) as u64;
-    let bar = indicatif::ProgressBar::new(units).with_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {msg}").expect("template"),
-    );
-    let outcome = benchmark::run(&options, &|msg| {
-        bar.inc(1);
-        bar.set_message(msg.to_owned());
+    // One bar per stage, each left on screen as it completes.
+    let bars = indicatif::MultiProgress::new();
+    let current: std::sync::Mutex<Option<indicatif::ProgressBar>> = std::sync::Mutex::new(None);
+    let outcome = benchmark::run(&options, &|event| {
+        let mut current = current.lock().unwrap_or_else(|e| e.into_inner());
+        match event {
+            Progress::Stage { name, units } => {
+                if let Some(done) = current.take() {
+                    done.finish();
+                }
+                let bar = bars
+                    .add(indicatif::ProgressBar::new(units as u64))
+                    .with_style(
+                        indicatif::ProgressStyle::with_template(&format!(
+                            "{name:16} {{bar:40}} {{pos}}/{{len}} {{msg}}"
+                        ))
+                        .expect("template"),
+                    );
+                *current = Some(bar);
+            }
+            Progress::Done(what) => {
+                if let Some(bar) = current.as_ref() {
+                    bar.inc(1);
+                    bar.set_message(what.to_owned());
+                }
+            }
+        }
     })?;
-    bar.finish_and_clear();
+    if let Some(done) = current.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        done.finish();
+    }
     print!("{}", score::render::markdown(&outcome.table));
     for w in &outcome.table.warnings {
         eprintln!("warning: {w}");
