@@ -105,10 +105,15 @@ fn main() {
 
     // Equilibrium solves on the reference's static cases.
     let cases = equilibrium_cases();
-    // Best of five rounds: this shared machine's noise only ever slows a round down; the peer
-    // script times OpenSim the same way.
+    // Best of five rounds (`--rounds N`): this shared machine's noise only ever slows a round
+    // down; the peer script alternates single rounds of both sides.
     let reps = 200;
-    let eq_rate = (0..5)
+    let rounds: usize = std::env::args()
+        .skip_while(|a| a != "--rounds")
+        .nth(1)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5);
+    let eq_rate = (0..rounds)
         .map(|_| {
             let t0 = Instant::now();
             for _ in 0..reps {

@@ -3,9 +3,9 @@
 on the same cases (../shared/reference/millard-opensim-4.6/static.csv), in the same run.
 
     python3 -m pip install opensim==4.6
-    python3 benches/peers/opensim_equilibrium.py [--reps 20]
+    python3 benches/peers/opensim_equilibrium.py [--reps 20] [--rounds 7]
 
-Both sides report the best of five rounds.
+The two sides' rounds alternate, and each reports its best round.
 
 Each case is one muscle from the ground origin to a body on a slider along x, so the MTU length
 is the slider coordinate (as in the reference's README). OpenSim is timed on
@@ -54,6 +54,7 @@ def build(row, osim):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--reps", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=7)
     args = ap.parse_args()
     try:
         import opensim as osim
@@ -68,19 +69,21 @@ def main():
     for (model, m, state), r in zip(built, rows):
         m.computeInitialFiberEquilibrium(state)
         worst = max(worst, abs(m.getFiberLength(state) - float(r["fiber_length"])) / float(r["fiber_length"]))
-    # Best of five rounds, as the Rust side: noise on a shared machine only slows a round.
-    opensim_rate = 0.0
-    for _ in range(5):
+    # Rounds alternate between the two sides, and each side reports its best round: noise on a
+    # shared machine only slows a round down, and alternating keeps a slow spell of the machine
+    # from landing on one side only.
+    opensim_rate, ours = 0.0, 0.0
+    for _ in range(args.rounds):
         t0 = time.perf_counter()
         for _ in range(args.reps):
             for model, m, state in built:
                 m.computeInitialFiberEquilibrium(state)
         opensim_rate = max(opensim_rate, args.reps * len(built) / (time.perf_counter() - t0))
-
-    out = subprocess.run(
-        ["cargo", "bench", "--quiet", "--bench", "muscle", "--", "--equilibrium-only"],
-        cwd=ROOT, check=True, capture_output=True, text=True).stdout
-    ours = json.loads(out.strip().splitlines()[-1])["equilibrium_solves_per_s"]
+        out = subprocess.run(
+            ["cargo", "bench", "--quiet", "--bench", "muscle", "--", "--equilibrium-only",
+             "--rounds", "1"],
+            cwd=ROOT, check=True, capture_output=True, text=True).stdout
+        ours = max(ours, json.loads(out.strip().splitlines()[-1])["equilibrium_solves_per_s"])
     print(f"OpenSim {osim.GetVersion()} on {platform.processor() or platform.machine()}, one core")
     print(f"  cases: {len(rows)} (static.csv); OpenSim reproduces its reference to {worst:.1e} (rel. fiber length)")
     print(f"  OpenSim     {opensim_rate:12.0f} equilibrium solves/s")

@@ -99,21 +99,30 @@ impl Millard {
         // That stretch delta0 over-shoots (the fiber, shortened by it, pulls less). The stretch
         // delta with delta = delta_t(F_f(delta)) (tendon stretch at the fiber's force along the
         // tendon) takes one Halley step from 0 with the slopes and curvatures the same curve
-        // evaluations give (the pennation's own terms left out): for free.
+        // evaluations give: for free.
         let mut tl = {
             let l_r = pen.fiber_length(mtu_length, lts).max(self.min_fiber_length);
             let l_rn = l_r / lopt;
             let (fal, dfal, ddfal) = c.active_force_length.value_slope_curvature(l_rn);
             let (fpe, dfpe, ddfpe) = c.fiber_force_length.value_slope_curvature(l_rn);
-            let cos_r = pen.sin_cos(l_r).1;
+            let (sin_r, cos_r) = pen.sin_cos(l_r);
             let f = (a * fal + fpe) * cos_r;
             if f > 0.0 {
                 let (tl_n, dtl_n, ddtl_n) = c.tendon_force_length_inverse.value_slope_curvature(f);
                 let delta0 = lts * (tl_n - 1.0);
-                // In Fiso and metres: the fiber force along the tendon falls by k_f per metre
-                // of stretch and curves by c_f; the stretch per force and its curvature.
-                let k_f = (a * dfal + dfpe) * cos_r * cos_r / lopt;
-                let c_f = (a * ddfal + ddfpe) * cos_r * cos_r * cos_r / (lopt * lopt);
+                // In Fiso and metres: the fiber force along the tendon, G(x) = F(l) cos(phi)
+                // with x = l cos(phi) the fiber along the tendon, falls by k_f = G' per metre
+                // of stretch and curves by c_f = G'': with w = sin^2(phi) and dl/dx = cos,
+                // G' = F' c^2 + F w / l and G'' = F'' c^3 + 3 F' w c / l - 3 F w c / l^2.
+                let (w, inv_l) = (sin_r * sin_r, 1.0 / l_r);
+                let (f_n, df_n, ddf_n) = (
+                    a * fal + fpe,
+                    (a * dfal + dfpe) / lopt,
+                    (a * ddfal + ddfpe) / (lopt * lopt),
+                );
+                let k_f = df_n * cos_r * cos_r + f_n * w * inv_l;
+                let c_f = ddf_n * cos_r * cos_r * cos_r + 3.0 * df_n * w * cos_r * inv_l
+                    - 3.0 * f_n * w * cos_r * inv_l * inv_l;
                 let (s_t, q_t) = (lts * dtl_n, lts * ddtl_n);
                 let dg = 1.0 + s_t * k_f;
                 let ddg = -(q_t * k_f * k_f + s_t * c_f);
