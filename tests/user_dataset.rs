@@ -158,6 +158,27 @@ fn bad_user_data_sets_name_the_file_and_what_is_wrong() {
     );
 }
 
+/// The example walk's hip, knee and ankle flexion, flexion positive, as data-set channels.
+const SAGITTAL: &str = "[angles]\n\
+    \"Hip Flex/Extension\" = { column = \"hip_flexion_r\", sign = 1.0 }\n\
+    \"Knee Flex/Extension\" = { column = \"knee_angle_r\", sign = -1.0 }\n\
+    \"Ankle Dorsi/Plantarflexion\" = { column = \"ankle_angle_r\", sign = 1.0 }\n";
+
+/// The error `compare` (MM240-2D) gives for the data set `toml`, after checking that it wrote
+/// nothing.
+fn refused(dir: &Path, toml: &Path) -> String {
+    use musclebench::benchmark::{self, Options};
+    let o = Options {
+        dataset: toml.display().to_string(),
+        models: vec!["mm240-2d".into()],
+        out: dir.join("out"),
+        ..Options::default()
+    };
+    let e = benchmark::run(&o, &|_| {}).unwrap_err().to_string();
+    assert!(!dir.join("out").exists(), "no partial output");
+    e
+}
+
 /// `compare` (MM240-2D, rigid, two cycles) on a data set of the example walk's hip, knee and
 /// ankle angles and the synthetic EMG as Rectus Femoris, its TOML opening with `head`.
 fn compare_on_sagittal_angles(dir: &Path, head: &str) -> musclebench::benchmark::Outcome {
@@ -166,12 +187,7 @@ fn compare_on_sagittal_angles(dir: &Path, head: &str) -> musclebench::benchmark:
     let toml = write_data_set(
         dir,
         "subject01",
-        &format!(
-            "{head}[angles]\n\"Hip Flex/Extension\" = {{ column = \"hip_flexion_r\", sign = 1.0 }}\n\
-             \"Knee Flex/Extension\" = {{ column = \"knee_angle_r\", sign = -1.0 }}\n\
-             \"Ankle Dorsi/Plantarflexion\" = {{ column = \"ankle_angle_r\", sign = 1.0 }}\n\
-             [emg]\n\"Rectus Femoris\" = \"SYN\"\n"
-        ),
+        &format!("{head}{SAGITTAL}[emg]\n\"Rectus Femoris\" = \"SYN\"\n"),
         "bin = \"Free\"\n",
     );
     let o = Options {
@@ -212,7 +228,6 @@ fn compare_walks_a_user_data_set_and_scores_against_it() {
 
 #[test]
 fn compare_refuses_a_user_data_set_it_cannot_walk_naming_file_bin_and_channel() {
-    use musclebench::benchmark::{self, Options};
     let dir = tempfile::tempdir().unwrap();
     let toml = write_data_set(
         dir.path(),
@@ -220,18 +235,11 @@ fn compare_refuses_a_user_data_set_it_cannot_walk_naming_file_bin_and_channel() 
         "[angles]\n\"Knee Flex/Extension\" = { column = \"knee_angle_r\", sign = -1.0 }\n",
         "bin = \"Free\"\n",
     );
-    let o = Options {
-        dataset: toml.display().to_string(),
-        models: vec!["mm240-2d".into()],
-        out: dir.path().join("out"),
-        ..Options::default()
-    };
-    let e = benchmark::run(&o, &|_| {}).unwrap_err().to_string();
+    let e = refused(dir.path(), &toml);
     assert!(
         e.contains("knee_only.toml") && e.contains("`Free`") && e.contains("Hip Flex/Extension"),
         "{e}"
     );
-    assert!(!dir.path().join("out").exists(), "no partial output");
 }
 
 #[test]
@@ -279,4 +287,13 @@ fn a_data_set_with_scale_factors_adds_the_scaled_models_walked_at_their_own_size
             }
         }
     }
+}
+
+#[test]
+fn a_missing_scale_file_is_named_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let head = format!("scale = \"no_such_scale.toml\"\n{SAGITTAL}");
+    let toml = write_data_set(dir.path(), "subject01", &head, "bin = \"Free\"\n");
+    let e = refused(dir.path(), &toml);
+    assert!(e.contains("no_such_scale.toml"), "{e}");
 }
