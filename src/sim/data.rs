@@ -293,6 +293,12 @@ impl Data {
         self.raw.step();
     }
 
+    /// How many times MuJoCo has found the accelerations non-finite or huge and reset the state
+    /// to the model's initial one (`mjWARN_BADQACC`); the step then goes on from there.
+    pub fn instability_resets(&self) -> i32 {
+        self.raw.ffi().warning[mujoco_rs::mujoco_c::mjtWarning::mjWARN_BADQACC as usize].number
+    }
+
     /// Actuator forces in actuation space (N; muscles pull, so they are <= 0), from the last
     /// forward pass.
     pub fn actuator_force(&self) -> &[f64] {

@@ -25,6 +25,21 @@ pub struct MuscleParams {
     pub ctrlrange: Option<[f64; 2]>,
 }
 
+/// MuJoCo's own warning handler also appends every warning to MUJOCO_LOG.TXT in the working
+/// directory; ours prints it to stderr only, so a run leaves no files where it was started.
+fn quiet_warning_log() {
+    unsafe extern "C" fn to_stderr(message: *const std::os::raw::c_char) {
+        // SAFETY: MuJoCo passes a NUL-terminated message.
+        let text = unsafe { std::ffi::CStr::from_ptr(message) }.to_string_lossy();
+        eprintln!("MuJoCo warning: {text}");
+    }
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: set once, before the first model is loaded; MuJoCo only reads the pointer.
+    ONCE.call_once(|| unsafe {
+        mujoco_rs::mujoco_c::mju_user_warning = Some(to_stderr);
+    });
+}
+
 /// An equality constraint, as far as the stages need it.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct EqualityInfo {
@@ -68,6 +83,7 @@ impl Model {
     /// Compiles an MJCF (or MJB) file. MuJoCo's compile error is passed on verbatim, prefixed
     /// by the file name.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Model, SimError> {
+        quiet_warning_log();
         let path = path.as_ref();
         if !path.is_file() {
             return Err(SimError::MissingFile(path.to_path_buf()));
@@ -84,6 +100,7 @@ impl Model {
 
     /// Compiles MJCF text; `label` names it in errors (e.g. the test or recipe it came from).
     pub fn from_xml_str(xml: &str, label: &str) -> Result<Model, SimError> {
+        quiet_warning_log();
         let raw = MjModel::from_xml_string(xml).map_err(|e| load_error(label, e))?;
         Ok(Model::wrap(raw, label.to_owned()))
     }

@@ -272,7 +272,7 @@ pub fn track(
         sim.set_qfrc_applied(&applied)?;
         sim.step();
         grf = sim.contact_normal_force().1;
-        if sim.time() == 0.0 {
+        if sim.instability_resets() > 0 {
             // MuJoCo reset the state after a non-finite or huge acceleration.
             report.fell = true;
             break;
