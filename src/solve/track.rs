@@ -247,7 +247,8 @@ pub fn track(
         // fiber states along the tendons.
         let applied = match (pipeline, millard) {
             (Pipeline::Elastic, Some(ms)) => {
-                sim.kinematics();
+                // Lengths and moments are current: `forward` before the loop, `kinematics`
+                // after each step.
                 sim.length_jacobian(&mut lq);
                 let mut qfrc = reserve;
                 for m in 0..nm {
