@@ -2,6 +2,7 @@
 //! Storage tables (`.mot`, `.sto`), the muscles and markers of `.osim` models; `.trc` markers and model
 //! conversion to MJCF build on them.
 
+pub mod convert;
 pub mod markers;
 pub mod osim;
 pub mod storage;

@@ -54,6 +54,13 @@ pub enum OsimError {
         marker: String,
         message: String,
     },
+    /// An element the converter cannot read, with its line.
+    #[error("{}:{line}: {message}", path.display())]
+    Element {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
     #[error("{}: no <ForceSet> with muscles", path.display())]
     NoMuscles { path: PathBuf },
 }
@@ -94,7 +101,7 @@ pub fn read_muscles(path: impl AsRef<Path>) -> Result<Vec<OsimMuscle>, OsimError
     found.into_iter().map(|el| muscle(el, path)).collect()
 }
 
-fn muscle(el: &Element, path: &Path) -> Result<OsimMuscle, OsimError> {
+pub(crate) fn muscle(el: &Element, path: &Path) -> Result<OsimMuscle, OsimError> {
     let name = el.attr("name").unwrap_or_default().to_owned();
     let bad = |message: String| OsimError::Muscle {
         path: path.to_path_buf(),

@@ -54,6 +54,30 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Convert an OpenSim model (.osim, OpenSim 3 or 4 format) to MJCF, with its muscle
+    /// parameters in NAME.muscles.json; with --report, validate it against OpenSim 4.6.
+    FromOsim {
+        osim: PathBuf,
+        /// Output MJCF file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Folder for the report: conversion.md, validation.csv, validation.svg/.png.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// OpenSim's sweep (opensim_convert/peer/opensim_paths.py's CSV) to validate against,
+        /// instead of running OpenSim.
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// The Python that has OpenSim (`python3 -m pip install opensim==4.6`).
+        #[arg(long, default_value = "python3")]
+        python: String,
+        /// Points per coordinate in the validation sweep.
+        #[arg(long, default_value_t = 21)]
+        points: usize,
+        /// Replace outputs that exist.
+        #[arg(long)]
+        force: bool,
+    },
     /// Build a derived model from a recipe (mm240-3d, mm240-2d, or a recipe .toml).
     Build {
         recipe: String,
@@ -217,6 +241,54 @@ fn run(args: Cli) -> Result<()> {
                 None => recipe::built(&name)?,
             };
             println!("wrote {}", path.display());
+            Ok(())
+        }
+        Command::FromOsim {
+            osim,
+            out,
+            report,
+            reference,
+            python,
+            points,
+            force,
+        } => {
+            let job = mjcf::from_osim::Job {
+                osim,
+                out,
+                report,
+                reference,
+                python,
+                points,
+                force,
+            };
+            let outcome = mjcf::from_osim::execute(&job)?;
+            let c = &outcome.converted;
+            println!(
+                "{}: {} bodies, {} joints, {} muscles -> MuJoCo nq {}, nu {}",
+                job.osim.display(),
+                c.osim.bodies.len(),
+                c.osim.joints.len(),
+                c.osim.muscles.len(),
+                c.model.nq(),
+                c.model.nu()
+            );
+            for n in &c.conversion.notes {
+                println!("  note: {n}");
+            }
+            if let Some(errors) = &outcome.errors {
+                let rows = mjcf::from_osim::per_muscle(errors);
+                let worst = |f: fn(&(String, f64, f64)) -> f64| {
+                    rows.iter().map(f).fold(0.0, f64::max) * 1e3
+                };
+                println!(
+                    "  against OpenSim: worst muscle RMS {:.3} mm (length), {:.3} mm (moment arm)",
+                    worst(|r| r.1),
+                    worst(|r| r.2)
+                );
+            }
+            for w in &outcome.written {
+                println!("wrote {}", w.display());
+            }
             Ok(())
         }
         Command::Scale { io, factors, mass } => {

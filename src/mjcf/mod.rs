@@ -11,6 +11,7 @@
 mod defaults;
 mod doc;
 mod edit;
+pub mod from_osim;
 mod fuse;
 mod info;
 mod lengthrange;

@@ -1,0 +1,17 @@
+//! OpenSim .osim models to MuJoCo MJCF: [`read_model`] reads the file, [`convert`] writes the
+//! MJCF and records every approximation. Validation against OpenSim's own moment arms and
+//! musculotendon lengths lives in musclebench (`mjcf from-osim --report`), which has MuJoCo.
+
+mod emit;
+pub mod frame;
+pub mod function;
+pub mod kinematics;
+pub mod model;
+mod read;
+mod read_parts;
+mod wraps;
+pub mod write;
+
+pub use model::OsimModel;
+pub use read::read_model;
+pub use write::{Conversion, Fit, convert};

@@ -1,0 +1,201 @@
+//! Wrap objects as MuJoCo wrapping geoms, and which path segment each acts on.
+//!
+//! MuJoCo wraps a spatial tendon around a geom placed between two of its sites, one geom per
+//! segment; OpenSim lets a wrap act on any segment of its point range. Each wrap goes on the
+//! segment (within its range) that passes closest to it at the default pose, the most engaged
+//! wraps choosing first. Cylinders are infinite in MuJoCo (finite in OpenSim).
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use super::emit::{BodyExtras, num, nums, pose_attrs, y_up_to_z_up};
+use super::frame::{self, Transform, Vec3};
+use super::model::{MusclePath, OsimModel, WrapObject, WrapShape};
+
+/// Wrap geom name and wrap object, by OpenSim wrap name.
+pub(super) type WrapGeoms<'a> = BTreeMap<&'a str, (String, &'a WrapObject)>;
+
+/// Adds each active wrap object as a geom of its body.
+pub(super) fn geoms<'a>(
+    model: &'a OsimModel,
+    ground: &str,
+    extras: &mut BTreeMap<String, BodyExtras>,
+    notes: &mut Vec<String>,
+) -> WrapGeoms<'a> {
+    let mut constrained = Vec::new();
+    let mut wrap_geom: BTreeMap<&str, (String, &super::model::WrapObject)> = BTreeMap::new();
+    for b in &model.bodies {
+        for w in &b.wraps {
+            if !w.active {
+                notes.push(format!(
+                    "wrap `{}` is inactive in OpenSim; not converted",
+                    w.name
+                ));
+                continue;
+            }
+            let geom = if wrap_geom.contains_key(w.name.as_str()) {
+                format!("{}-{}", b.name, w.name)
+            } else {
+                w.name.clone()
+            };
+            let frame_in_body = if b.name == ground {
+                y_up_to_z_up().then(&w.frame)
+            } else {
+                w.frame
+            };
+            let xml = match &w.shape {
+                WrapShape::Cylinder { radius, length } => {
+                    format!(
+                        "type=\"cylinder\" size=\"{} {}\"",
+                        num(*radius),
+                        num(0.5 * length)
+                    )
+                }
+                WrapShape::Sphere { radius } => {
+                    format!("type=\"sphere\" size=\"{}\"", num(*radius))
+                }
+                WrapShape::Ellipsoid { dimensions } => {
+                    let r = (dimensions[0] * dimensions[1] * dimensions[2]).cbrt();
+                    notes.push(format!(
+                    "wrap ellipsoid `{}` ({}) is a sphere of radius {r:.4} m here (MuJoCo wraps no ellipsoids)",
+                    w.name,
+                    nums(dimensions)
+                ));
+                    format!("type=\"sphere\" size=\"{}\"", num(r))
+                }
+                WrapShape::Torus { .. } => {
+                    notes.push(format!(
+                        "wrap torus `{}` is not converted (MuJoCo wraps no tori)",
+                        w.name
+                    ));
+                    continue;
+                }
+            };
+            extras.entry(b.name.clone()).or_default().geoms.push(format!(
+            "<geom name=\"{geom}\" {xml}{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".4 .6 .9 .3\"/>",
+            pose_attrs(&frame_in_body)
+        ));
+            // OpenSim's quadrant is not carried as a MuJoCo side site: a side site makes MuJoCo
+            // wrap whenever the path passes on the other side, even clear of the surface,
+            // where OpenSim does not wrap (Rajagopal2016's iliacus: 144 mm RMS with side sites,
+            // 0.1 mm without). MuJoCo then wraps, like OpenSim, only where the path cuts the
+            // surface, on the shorter side.
+            if quadrant(&w.quadrant).is_some() {
+                constrained.push(w.name.clone());
+            }
+            wrap_geom.insert(w.name.as_str(), (geom, w));
+        }
+    }
+
+    if !constrained.is_empty() {
+        notes.push(format!(
+        "{} wrap objects have an OpenSim quadrant, which is not enforced: MuJoCo wraps where the path cuts the surface, on the shorter side ({})",
+        constrained.len(),
+        constrained.join(", ")
+    ));
+    }
+    wrap_geom
+}
+
+/// The wrap geom (as a tendon path element) to insert after each site index of a muscle's
+/// path; `sites` are (name, world position at the default pose, 1-based OpenSim point index).
+pub(super) fn place(
+    mp: &MusclePath,
+    sites: &[(String, Vec3, usize)],
+    wrap_geom: &WrapGeoms,
+    poses: &BTreeMap<String, Transform>,
+    notes: &mut Vec<String>,
+) -> BTreeMap<usize, String> {
+    let m = &mp.muscle;
+    // Wraps onto segments: each on the segment (within its range) that passes closest to
+    // it at the default pose; MuJoCo takes one wrap per segment, so the most engaged wraps
+    // choose first.
+    let mut choices: Vec<(f64, usize, usize)> = Vec::new(); // (clearance, segment, wrap)
+    let mut wraps = Vec::new();
+    for pw in &mp.wraps {
+        let Some((geom, w)) = wrap_geom.get(pw.object.as_str()) else {
+            notes.push(format!(
+                "path wrap `{}` of `{}` names no converted wrap object",
+                pw.object, m.name
+            ));
+            continue;
+        };
+        let x = poses
+            .get(&w.body)
+            .copied()
+            .unwrap_or_default()
+            .then(&w.frame);
+        let (lo, hi) = (pw.range[0], pw.range[1]);
+        for s in 0..sites.len().saturating_sub(1) {
+            if (lo < 1 || sites[s].2 as i64 >= lo) && (hi < 1 || sites[s + 1].2 as i64 <= hi) {
+                choices.push((
+                    clearance(&x, &w.shape, sites[s].1, sites[s + 1].1),
+                    s,
+                    wraps.len(),
+                ));
+            }
+        }
+        wraps.push((pw, geom));
+    }
+    choices.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut on_segment: BTreeMap<usize, String> = BTreeMap::new();
+    let mut placed_wraps = BTreeSet::new();
+    for &(_, s, k) in &choices {
+        if on_segment.contains_key(&s) || placed_wraps.contains(&k) {
+            continue;
+        }
+        on_segment.insert(s, format!("<geom geom=\"{}\"/>", wraps[k].1));
+        placed_wraps.insert(k);
+    }
+    for (k, (pw, _)) in wraps.iter().enumerate() {
+        if !placed_wraps.contains(&k) {
+            notes.push(format!(
+            "wrap `{}` of `{}` has no path segment of its own in its range (MuJoCo takes one wrap per segment); dropped",
+            pw.object, m.name
+        ));
+        }
+    }
+    on_segment
+}
+
+/// OpenSim's quadrant (`+x`, `-y`, ...) as (axis, sign); `all` and unsigned axes give none.
+fn quadrant(q: &str) -> Option<(usize, f64)> {
+    let q = q.trim();
+    let sign = match q.chars().next()? {
+        '+' => 1.0,
+        '-' => -1.0,
+        _ => return None,
+    };
+    let axis = match q.chars().nth(1)? {
+        'x' | 'X' => 0,
+        'y' | 'Y' => 1,
+        'z' | 'Z' => 2,
+        _ => return None,
+    };
+    Some((axis, sign))
+}
+
+/// How far a straight segment a-b passes outside a wrap surface (in radii; negative when it
+/// cuts through): the distance to a sphere's centre or a cylinder's axis.
+fn clearance(x: &Transform, shape: &WrapShape, a: Vec3, b: Vec3) -> f64 {
+    let inv = x.inverse();
+    let (a, b) = (inv.apply(a), inv.apply(b));
+    let (radius, project): (f64, fn(Vec3) -> Vec3) = match shape {
+        WrapShape::Cylinder { radius, .. } => (*radius, |p| [p[0], p[1], 0.0]),
+        WrapShape::Sphere { radius } => (*radius, |p| p),
+        WrapShape::Ellipsoid { dimensions } => (
+            (dimensions[0] * dimensions[1] * dimensions[2]).cbrt(),
+            |p| p,
+        ),
+        WrapShape::Torus { outer, .. } => (*outer, |p| p),
+    };
+    let (pa, pb) = (project(a), project(b));
+    let d = frame::sub(pb, pa);
+    let len2 = frame::dot(d, d);
+    let t = if len2 > 0.0 {
+        (-frame::dot(pa, d) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let closest = frame::add(pa, frame::scale(d, t));
+    frame::norm(closest) / radius.max(1e-9) - 1.0
+}

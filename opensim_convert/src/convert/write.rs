@@ -1,0 +1,522 @@
+//! MJCF text from an [`OsimModel`], with a record of everything that was approximated.
+//!
+//! - bodies keep their OpenSim frames (inertia, path points and wraps unchanged); the world is
+//!   turned Y-up to Z-up at the ground;
+//! - every spatial-transform axis becomes a hinge or slide ([`super::kinematics`]); an axis that
+//!   is not its coordinate's own joint, a coupler, a locked coordinate and a moving path point's
+//!   component become joint equalities whose quartic is fitted to the OpenSim function
+//!   (MuJoCo's `polycoef` takes degree 4 at most), with the fit's largest error reported;
+//! - muscle paths become spatial tendons through sites; a conditional point is kept when
+//!   it is active at the default pose (MuJoCo paths cannot switch); a moving
+//!   point rides on a massless-in-effect body with coupled slides;
+//! - wrap cylinders and spheres become wrapping geoms (MuJoCo cylinders are infinite), placed
+//!   on the path segment that passes closest to them at the default pose (OpenSim's quadrant is
+//!   not enforced, see below); ellipsoids become spheres, tori are dropped, each noted.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+
+use super::emit::{BodyExtras, Emit, TINY_MASS, default_feet, num, nums, pose_attrs, y_up_to_z_up};
+use super::frame::{self, Transform, Vec3};
+use super::function::Function;
+use super::kinematics::{self, Drive};
+use super::model::{ContactShape, Coordinate, OsimModel, PointKind};
+use super::wraps;
+use crate::osim::OsimError;
+
+/// One fitted joint equality.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    /// The MuJoCo joint the equality sets.
+    pub joint: String,
+    /// The coordinate that drives it.
+    pub driver: String,
+    /// Largest |OpenSim function - quartic| over the driver's range (m or rad).
+    pub max_error: f64,
+    pub slide: bool,
+}
+
+/// The converted model.
+#[derive(Debug, Clone)]
+pub struct Conversion {
+    pub mjcf: String,
+    /// Approximations and elements not carried, one line each.
+    pub notes: Vec<String>,
+    pub fits: Vec<Fit>,
+    /// MuJoCo joint names in qpos order with their default values.
+    pub default_qpos: Vec<(String, f64)>,
+    /// Muscle name -> its tendon's name.
+    pub tendons: Vec<(String, String)>,
+}
+
+struct Equality {
+    joint1: String,
+    joint2: Option<String>,
+    polycoef: [f64; 5],
+}
+
+/// Converts a model to MJCF.
+pub fn convert(model: &OsimModel) -> Result<Conversion, OsimError> {
+    let err = |line: usize, message: String| OsimError::Element {
+        path: model.path.clone(),
+        line,
+        message,
+    };
+    let mut notes = model.warnings.clone();
+    let mut fits = Vec::new();
+    let mj = kinematics::all_mj_joints(model);
+
+    // Coordinates and their own joints.
+    let coords: BTreeMap<&str, &Coordinate> = model
+        .joints
+        .iter()
+        .flat_map(|j| j.coordinates.iter().map(|c| (c.name.as_str(), c)))
+        .collect();
+    let mut primaries: BTreeSet<&str> = mj
+        .iter()
+        .flatten()
+        .filter_map(|m| match &m.drive {
+            Drive::Primary(c) => Some(c.as_str()),
+            _ => None,
+        })
+        .collect();
+    // Coordinates that drive only non-identity axes get a joint of their own on a
+    // massless-in-effect body, so the axes can follow them through equalities.
+    let mut virtual_coords: Vec<(String, &Coordinate)> = Vec::new();
+    for j in &model.joints {
+        for c in &j.coordinates {
+            let used = j
+                .axes
+                .iter()
+                .any(|a| a.coordinate.as_deref() == Some(&c.name));
+            if !used {
+                notes.push(format!(
+                    "coordinate `{}` drives no axis of `{}`; dropped",
+                    c.name, j.name
+                ));
+            } else if !primaries.contains(c.name.as_str()) {
+                virtual_coords.push((j.parent.clone(), c));
+            }
+        }
+    }
+    for (_, c) in &virtual_coords {
+        primaries.insert(c.name.as_str());
+        notes.push(format!(
+            "coordinate `{}` drives no axis directly (only through functions); it is a hinge of its own on a {TINY_MASS} kg body",
+            c.name
+        ));
+    }
+    // A coupled coordinate moves over its coupler's image of the independent range (its own
+    // range in the file is often a placeholder).
+    let own_range = |c: &str| coords.get(c).map(|c| c.range).unwrap_or([-1.0, 1.0]);
+    let range_of = |c: &str| match model.couplers.iter().find(|k| k.dependent == c) {
+        Some(k) => {
+            let [lo, hi] = own_range(&k.independent);
+            let values = (0..=200).map(|i| k.function.value(lo + (hi - lo) * i as f64 / 200.0));
+            let (a, b) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+            [a, b]
+        }
+        None => own_range(c),
+    };
+    let mut equalities: Vec<Equality> = Vec::new();
+    let fitted = |joint: &str, driver: &str, f: &Function, slide: bool, fits: &mut Vec<Fit>| {
+        let [lo, hi] = range_of(driver);
+        let (p, e) = f.quartic(lo, hi);
+        if e > 0.0 {
+            fits.push(Fit {
+                joint: joint.to_owned(),
+                driver: driver.to_owned(),
+                max_error: e,
+                slide,
+            });
+        }
+        p
+    };
+
+    // Couplers, in dependency order (a driver before what it drives).
+    let mut order: Vec<usize> = Vec::new();
+    let mut placed: BTreeSet<&str> = BTreeSet::new();
+    while order.len() < model.couplers.len() {
+        let before = order.len();
+        for (i, c) in model.couplers.iter().enumerate() {
+            let pending = model.couplers.iter().any(|o| o.dependent == c.independent)
+                && !placed.contains(c.independent.as_str());
+            if !order.contains(&i) && !pending {
+                order.push(i);
+                placed.insert(c.dependent.as_str());
+            }
+        }
+        if order.len() == before {
+            return Err(err(
+                model.couplers[0].line,
+                "coupler constraints form a cycle".into(),
+            ));
+        }
+    }
+    for &i in &order {
+        let c = &model.couplers[i];
+        for name in [&c.dependent, &c.independent] {
+            if !primaries.contains(name.as_str()) {
+                return Err(err(
+                    c.line,
+                    format!("coupler `{}` names unknown coordinate `{name}`", c.name),
+                ));
+            }
+        }
+        let p = fitted(&c.dependent, &c.independent, &c.function, false, &mut fits);
+        equalities.push(Equality {
+            joint1: c.dependent.clone(),
+            joint2: Some(c.independent.clone()),
+            polycoef: p,
+        });
+    }
+    for c in coords
+        .values()
+        .filter(|c| c.locked && primaries.contains(c.name.as_str()))
+    {
+        equalities.push(Equality {
+            joint1: c.name.clone(),
+            joint2: None,
+            polycoef: [c.default, 0.0, 0.0, 0.0, 0.0],
+        });
+    }
+    for m in mj.iter().flatten() {
+        match &m.drive {
+            Drive::Primary(_) => {}
+            Drive::Fixed(v) => equalities.push(Equality {
+                joint1: m.name.clone(),
+                joint2: None,
+                polycoef: [*v, 0.0, 0.0, 0.0, 0.0],
+            }),
+            Drive::Dependent(c, f) => {
+                let p = fitted(&m.name, c, f, m.slide, &mut fits);
+                equalities.push(Equality {
+                    joint1: m.name.clone(),
+                    joint2: Some(c.clone()),
+                    polycoef: p,
+                });
+            }
+        }
+    }
+
+    // The body tree.
+    let mut joint_of: BTreeMap<&str, usize> = BTreeMap::new();
+    for (i, j) in model.joints.iter().enumerate() {
+        if joint_of.insert(j.child.as_str(), i).is_some() {
+            return Err(err(
+                j.line,
+                format!(
+                    "body `{}` is the child of two joints (a closed loop)",
+                    j.child
+                ),
+            ));
+        }
+        if !model.bodies.iter().any(|b| b.name == j.parent) {
+            return Err(err(
+                j.line,
+                format!(
+                    "joint `{}` names unknown parent body `{}`",
+                    j.name, j.parent
+                ),
+            ));
+        }
+    }
+    let ground = model.bodies[0].name.clone();
+    for b in model.bodies.iter().skip(1) {
+        if !joint_of.contains_key(b.name.as_str()) {
+            return Err(err(
+                b.line,
+                format!("body `{}` has no joint to a parent", b.name),
+            ));
+        }
+    }
+    let body_exists = |b: &str| model.bodies.iter().any(|x| x.name == b);
+
+    // Default pose, for choosing where wraps act.
+    let q0 = kinematics::default_coordinates(model);
+    let poses = kinematics::body_poses(model, &q0);
+    let world = |body: &str, p: Vec3| poses.get(body).map(|x| x.apply(p)).unwrap_or(p);
+
+    let mut extras: BTreeMap<String, BodyExtras> = BTreeMap::new();
+    for (parent, c) in &virtual_coords {
+        extras.entry(parent.clone()).or_default().coordinates.push((
+            c.name.clone(),
+            c.clamped.then_some(c.range),
+            q0_default(model, &c.name),
+        ));
+    }
+    let mut site_names: BTreeSet<String> = BTreeSet::new();
+    let mut unique = |base: String| {
+        let mut name = base.clone();
+        let mut k = 2;
+        while !site_names.insert(name.clone()) {
+            name = format!("{base}-{k}");
+            k += 1;
+        }
+        name
+    };
+
+    // Wrap geoms.
+    let wrap_geom = wraps::geoms(model, &ground, &mut extras, &mut notes);
+    // Muscle paths.
+    let mut tendons_xml = String::new();
+    let mut actuators_xml = String::new();
+    let mut tendons = Vec::new();
+    for mp in &model.muscles {
+        let m = &mp.muscle;
+        // (site name, world position at default pose, 1-based index in the OpenSim path)
+        let mut sites: Vec<(String, Vec3, usize)> = Vec::new();
+        for (k, p) in mp.points.iter().enumerate() {
+            if !body_exists(&p.body) {
+                return Err(err(
+                    p.line,
+                    format!(
+                        "path point `{}` of `{}` names unknown body `{}`",
+                        p.name, m.name, p.body
+                    ),
+                ));
+            }
+            let base = if p.name.starts_with(&m.name) {
+                p.name.clone()
+            } else {
+                format!("{}-{}", m.name, p.name)
+            };
+            match &p.kind {
+                PointKind::Fixed => {}
+                PointKind::Conditional { coordinate, range } => {
+                    // Kept when active at the default pose, where gait spends most time.
+                    let x = q0.get(coordinate).copied().unwrap_or(0.0);
+                    let keep = range[0] <= x && x <= range[1];
+                    notes.push(format!(
+                        "conditional point `{}` of `{}` (active for {coordinate} in [{:.3}, {:.3}]) is {} (it is {} at the default {x})",
+                        p.name,
+                        m.name,
+                        range[0],
+                        range[1],
+                        if keep { "always on" } else { "dropped" },
+                        if keep { "active" } else { "inactive" },
+                    ));
+                    if !keep {
+                        continue;
+                    }
+                }
+                PointKind::Moving(parts) => {
+                    let name = unique(base);
+                    let mut constant = [0.0; 3];
+                    let mut slides = Vec::new();
+                    let mut at_default = [0.0; 3];
+                    for (axis, (coord, f)) in parts.iter().enumerate() {
+                        let x = coord
+                            .as_ref()
+                            .and_then(|c| q0.get(c))
+                            .copied()
+                            .unwrap_or(0.0);
+                        at_default[axis] = f.value(x);
+                        match (coord, f.constant()) {
+                            (Some(c), None) => {
+                                if !primaries.contains(c.as_str()) {
+                                    return Err(err(
+                                        p.line,
+                                        format!(
+                                            "moving point `{}` names unknown coordinate `{c}`",
+                                            p.name
+                                        ),
+                                    ));
+                                }
+                                let joint = format!("{name}_{}", ["x", "y", "z"][axis]);
+                                let poly = fitted(&joint, c, f, true, &mut fits);
+                                equalities.push(Equality {
+                                    joint1: joint.clone(),
+                                    joint2: Some(c.clone()),
+                                    polycoef: poly,
+                                });
+                                slides.push((axis, joint, at_default[axis]));
+                            }
+                            _ => constant[axis] = f.value(x),
+                        }
+                    }
+                    extras.entry(p.body.clone()).or_default().movers.push((
+                        name.clone(),
+                        constant,
+                        slides,
+                    ));
+                    sites.push((name, world(&p.body, at_default), k + 1));
+                    continue;
+                }
+            }
+            let name = unique(base);
+            extras
+                .entry(p.body.clone())
+                .or_default()
+                .sites
+                .push((name.clone(), p.location));
+            sites.push((name, world(&p.body, p.location), k + 1));
+        }
+        let on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut notes);
+        let tendon = format!("{}_tendon", m.name);
+        let _ = writeln!(tendons_xml, "    <spatial name=\"{tendon}\">");
+        for (s, (site, _, _)) in sites.iter().enumerate() {
+            let _ = writeln!(tendons_xml, "      <site site=\"{site}\"/>");
+            if let Some(g) = on_segment.get(&s) {
+                let _ = writeln!(tendons_xml, "      {g}");
+            }
+        }
+        tendons_xml.push_str("    </spatial>\n");
+        let _ = writeln!(
+            actuators_xml,
+            "    <muscle name=\"{}\" tendon=\"{tendon}\" force=\"{}\"/>",
+            m.name,
+            num(m.max_isometric_force)
+        );
+        tendons.push((m.name.clone(), tendon));
+    }
+
+    // Contact geometry.
+    let mut contact_geoms: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    if model.contacts.is_empty() {
+        let added = default_feet(model, &mut contact_geoms);
+        notes.push(if added.is_empty() {
+            "the model has no contact geometry and no calcn_*/toes_* bodies; none added".into()
+        } else {
+            format!(
+                "the model has no contact geometry: added a floor and foot spheres (radius 0.032 m, \
+                 Falisse et al. 2019's placement, not fitted to this model) on {}",
+                added.join(", ")
+            )
+        });
+        if !added.is_empty() {
+            contact_geoms
+                .entry(ground.clone())
+                .or_default()
+                .push("<geom name=\"floor\" type=\"plane\" size=\"0 0 1\"/>".into());
+        }
+    }
+    for c in &model.contacts {
+        let mut x = c.frame;
+        if c.body == ground {
+            x = y_up_to_z_up().then(&x);
+        }
+        let xml = match c.shape {
+            ContactShape::Sphere { radius } => {
+                format!(
+                    "<geom name=\"{}\" type=\"sphere\" size=\"{}\"{}/>",
+                    c.name,
+                    num(radius),
+                    pose_attrs(&x)
+                )
+            }
+            // OpenSim's half-space is x > 0 of its frame (outward normal -x); a MuJoCo plane's
+            // normal is its +z.
+            ContactShape::HalfSpace => {
+                let x = x.then(&Transform {
+                    rot: frame::axis_angle([0.0, 1.0, 0.0], -std::f64::consts::FRAC_PI_2),
+                    pos: [0.0; 3],
+                });
+                format!(
+                    "<geom name=\"{}\" type=\"plane\" size=\"0 0 1\"{}/>",
+                    c.name,
+                    pose_attrs(&x)
+                )
+            }
+        };
+        contact_geoms.entry(c.body.clone()).or_default().push(xml);
+    }
+    for mk in &model.markers {
+        if body_exists(&mk.body) {
+            let name = unique(mk.name.clone());
+            extras
+                .entry(mk.body.clone())
+                .or_default()
+                .sites
+                .push((name, mk.location));
+        } else {
+            notes.push(format!(
+                "marker `{}` names unknown body `{}`; not converted",
+                mk.name, mk.body
+            ));
+        }
+    }
+
+    // Emit.
+    let mut out = String::new();
+    let _ = writeln!(out, "<mujoco model=\"{}\">", model.name);
+    let _ = writeln!(
+        out,
+        "  <!-- converted by musclebench opensim_convert from {} (OpenSim format {}) -->",
+        model
+            .path
+            .file_name()
+            .and_then(|f| f.to_str())
+            .unwrap_or("?"),
+        model.version
+    );
+    // Muscle length ranges are measured over the coordinate ranges after conversion
+    // (musclebench `mjcf from-osim`); MuJoCo's own search struggles with coupled joints.
+    out.push_str(
+        "  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\">\n    <lengthrange mode=\"none\"/>\n  </compiler>\n",
+    );
+    let g = frame::mat_vec(&y_up_to_z_up().rot, model.gravity);
+    let _ = writeln!(out, "  <option gravity=\"{}\"/>", nums(&g));
+    out.push_str("  <default>\n    <site size=\"0.005\" rgba=\".9 .2 .2 1\"/>\n    <tendon width=\"0.003\" rgba=\".8 .2 .2 1\"/>\n  </default>\n");
+    out.push_str("  <worldbody>\n");
+    let mut qpos = Vec::new();
+    let ctx = Emit {
+        model,
+        mj: &mj,
+        extras: &extras,
+        contact_geoms: &contact_geoms,
+        coords: &coords,
+        q0: &q0,
+        notes: std::cell::RefCell::new(Vec::new()),
+    };
+    ctx.body_contents(&ground, 2, &mut out, &mut qpos);
+    for (i, j) in model.joints.iter().enumerate() {
+        if j.parent == ground {
+            ctx.body(i, 2, &mut out, &mut qpos, true);
+        }
+    }
+    notes.extend(ctx.notes.into_inner());
+    out.push_str("  </worldbody>\n");
+    if !equalities.is_empty() {
+        out.push_str("  <equality>\n");
+        for e in &equalities {
+            let j2 = e
+                .joint2
+                .as_ref()
+                .map(|j| format!(" joint2=\"{j}\""))
+                .unwrap_or_default();
+            let _ = writeln!(
+                out,
+                "    <joint joint1=\"{}\"{j2} polycoef=\"{}\"/>",
+                e.joint1,
+                nums(&e.polycoef)
+            );
+        }
+        out.push_str("  </equality>\n");
+    }
+    let _ = write!(out, "  <tendon>\n{tendons_xml}  </tendon>\n");
+    let _ = write!(out, "  <actuator>\n{actuators_xml}  </actuator>\n");
+    let values: Vec<f64> = qpos.iter().map(|(_, v)| *v).collect();
+    let _ = writeln!(
+        out,
+        "  <keyframe>\n    <key name=\"default\" qpos=\"{}\"/>\n  </keyframe>",
+        nums(&values)
+    );
+    out.push_str("</mujoco>\n");
+    Ok(Conversion {
+        mjcf: out,
+        notes,
+        fits,
+        default_qpos: qpos,
+        tendons,
+    })
+}
+
+fn q0_default(model: &OsimModel, coordinate: &str) -> f64 {
+    kinematics::default_coordinates(model)
+        .get(coordinate)
+        .copied()
+        .unwrap_or(0.0)
+}

@@ -1,0 +1,279 @@
+//! OpenSim models converted to MJCF (`mjcf from-osim`), checked against OpenSim 4.6's own
+//! numbers: SimmSpline values and, for H0918v3, gait10dof18musc and Rajagopal2016, musculotendon
+//! lengths and moment arms over each free coordinate's range (tests/data/opensim-4.6, written
+//! by opensim_convert/peer/opensim_paths.py and opensim_splines.py).
+
+use std::path::{Path, PathBuf};
+
+use musclebench::mjcf::from_osim::{self, Job, PathError, per_muscle};
+use opensim_convert::convert::function::Spline;
+
+fn shared(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(rel)
+}
+fn reference(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/opensim-4.6")
+        .join(name)
+}
+
+fn validate(osim: &str, name: &str) -> (from_osim::Converted, Vec<PathError>) {
+    let c = from_osim::from_osim(&shared(osim)).expect("converts");
+    let e = from_osim::validate(&c, &reference(&format!("{name}_paths.csv"))).expect("validates");
+    (c, e)
+}
+
+#[test]
+fn simm_spline_matches_opensim() {
+    let t = musclebench::io::csv::Table::read(reference("splines.csv")).unwrap();
+    let (kx, ky) = (
+        t.column_index("knots_x").unwrap(),
+        t.column_index("knots_y").unwrap(),
+    );
+    let (x, want) = (t.numbers("x").unwrap(), t.numbers("value").unwrap());
+    let parse = |s: &str| {
+        s.split(' ')
+            .map(|v| v.parse::<f64>().unwrap())
+            .collect::<Vec<_>>()
+    };
+    for r in 0..t.rows.len() {
+        let s = Spline::simm(parse(&t.rows[r][kx]), parse(&t.rows[r][ky]));
+        let got = s.value(x[r]);
+        assert!(
+            (got - want[r]).abs() <= 1e-12 * want[r].abs().max(1e-3),
+            "row {}: {got} vs OpenSim {}",
+            r + 2,
+            want[r]
+        );
+    }
+}
+
+#[test]
+fn h0918v3_paths_are_exact() {
+    // Planar, OpenSim 3 format, fixed path points, no wraps: nothing is approximated, so the
+    // converted paths equal OpenSim's to round-off (moment arms to finite-difference error).
+    let (c, errors) = validate("scone/H0918v3.osim", "H0918v3");
+    assert_eq!(c.model.nu(), 18);
+    assert_eq!(
+        errors
+            .iter()
+            .map(|e| &e.muscle)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len(),
+        18
+    );
+    for e in &errors {
+        assert!(e.length_max < 1e-12, "{e:?}");
+        assert!(e.moment_arm_max < 1e-8, "{e:?}");
+    }
+    // Mass properties carried over: MuJoCo's total equals the sum of the .osim's bodies.
+    let osim_mass: f64 = c.osim.bodies.iter().map(|b| b.mass).sum();
+    assert!(
+        (c.model.total_mass() - osim_mass).abs() < 1e-12,
+        "{} vs {osim_mass}",
+        c.model.total_mass()
+    );
+}
+
+#[test]
+fn gait10dof18musc_paths_match_opensim() {
+    let (c, errors) = validate(
+        "opensim-models/Gait10dof18musc/gait10dof18musc.osim",
+        "gait10dof18musc",
+    );
+    let rows = per_muscle(&errors);
+    assert_eq!(rows.len(), 18);
+    // Muscles with fixed points only (the knee's spline translations fitted as quartics):
+    // within the targets, 1 mm length and 2 mm moment arm RMS.
+    for (m, l, r) in &rows {
+        if m.starts_with("iliopsoas") || m.starts_with("gastroc") {
+            // Conditional path points, always on or dropped: named in the notes.
+            let side = &m[m.len() - 2..];
+            assert!(
+                c.conversion
+                    .notes
+                    .iter()
+                    .any(|n| n.contains("conditional point") && n.contains(&format!("{side}`"))),
+                "{m}"
+            );
+        } else if !(m.starts_with("rect_fem") || m.starts_with("vasti")) {
+            assert!(*l < 1e-3 && *r < 2e-3, "{m}: {l} m, {r} m");
+        }
+    }
+    // The moving points' quartic fits are reported with their error (under 1 mm here).
+    let moving: Vec<_> = c
+        .conversion
+        .fits
+        .iter()
+        .filter(|f| f.joint.contains("P3") || f.joint.contains("P4"))
+        .collect();
+    assert_eq!(moving.len(), 12);
+    assert!(
+        moving.iter().all(|f| f.slide && f.max_error < 1e-3),
+        "{moving:?}"
+    );
+}
+
+#[test]
+fn rajagopal2016_paths_match_opensim() {
+    let (c, errors) = validate(
+        "opensim-models/Rajagopal/Rajagopal2016.osim",
+        "Rajagopal2016",
+    );
+    assert_eq!(c.model.nu(), 80);
+    let rows = per_muscle(&errors);
+    assert_eq!(rows.len(), 80);
+    let within: Vec<_> = rows
+        .iter()
+        .filter(|(_, l, r)| *l < 1e-3 && *r < 2e-3)
+        .collect();
+    // Measured: 66 of 80 (the gastrocnemii lose a second wrap on their single segment; gluteus
+    // maximus and vasti wrap on infinite MuJoCo cylinders where OpenSim's are finite).
+    assert!(within.len() >= 66, "{} of 80 within target", within.len());
+    // Muscles without wraps are exact but for the walker knee's quartic fits.
+    for (m, l, r) in &rows {
+        assert!(*l < 5e-3 && *r < 1.2e-2, "{m}: {l} m, {r} m");
+    }
+    // The coupled patella follows knee_angle through its own coordinate joint.
+    assert!(
+        c.conversion
+            .notes
+            .iter()
+            .any(|n| n.contains("knee_angle_r_beta"))
+    );
+}
+
+fn job(osim: PathBuf, dir: &Path) -> Job {
+    Job {
+        osim,
+        out: dir.join("model.xml"),
+        report: Some(dir.join("report")),
+        reference: Some(reference("H0918v3_paths.csv")),
+        python: "python3".into(),
+        points: 21,
+        force: false,
+    }
+}
+
+#[test]
+fn from_osim_writes_model_sidecar_and_report_and_refuses_to_overwrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let j = job(shared("scone/H0918v3.osim"), dir.path());
+    let out = from_osim::execute(&j).unwrap();
+    assert_eq!(out.written.len(), 6);
+    let model = musclebench::sim::Model::from_file(&j.out).expect("the written MJCF loads");
+    assert_eq!(model.nu(), 18);
+    let sidecar: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("model.muscles.json")).unwrap(),
+    )
+    .unwrap();
+    let soleus = sidecar["muscles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "soleus_r")
+        .unwrap();
+    // The .osim's own numbers, carried over.
+    let osim = opensim_convert::read_muscles(shared("scone/H0918v3.osim")).unwrap();
+    let want = osim.iter().find(|m| m.name == "soleus_r").unwrap();
+    assert_eq!(
+        soleus["tendon_slack_length"].as_f64().unwrap(),
+        want.tendon_slack_length
+    );
+    assert_eq!(
+        soleus["optimal_fiber_length"].as_f64().unwrap(),
+        want.optimal_fiber_length
+    );
+    let md = std::fs::read_to_string(dir.path().join("report/conversion.md")).unwrap();
+    assert!(md.contains("| soleus_r |"), "{md}");
+    // Rigid-consistent: MuJoCo's L0 = (lr1 - lr0) / (range1 - range0) is optimal_fiber_length.
+    let (name, lr, range) = out
+        .converted
+        .ranges
+        .iter()
+        .find(|r| r.0 == "soleus_r")
+        .unwrap();
+    assert_eq!(name, "soleus_r");
+    assert!(((lr[1] - lr[0]) / (range[1] - range[0]) - want.optimal_fiber_length).abs() < 1e-12);
+
+    let before = std::fs::read(&j.out).unwrap();
+    let err = from_osim::execute(&j)
+        .err()
+        .expect("refuses to overwrite")
+        .to_string();
+    assert!(
+        err.contains("already exists") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&j.out).unwrap(), before);
+}
+
+fn refused(osim_text: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synthetic_bad.osim");
+    std::fs::write(&path, osim_text).unwrap();
+    let j = job(path, dir.path());
+    let err = from_osim::execute(&j).err().expect("refused").to_string();
+    assert!(
+        !j.out.exists() && !dir.path().join("report").exists(),
+        "nothing written"
+    );
+    err
+}
+
+#[test]
+fn bad_osim_files_are_refused_with_file_and_line() {
+    let text = std::fs::read_to_string(shared(
+        "opensim-models/Gait10dof18musc/gait10dof18musc.osim",
+    ))
+    .unwrap();
+    // Truncated mid-file: the parser names the file and the unclosed element's line.
+    let half: String = text.lines().take(1600).map(|l| format!("{l}\n")).collect();
+    let err = refused(&half);
+    assert!(
+        err.contains("synthetic_bad.osim:") && err.contains("file ends inside"),
+        "{err}"
+    );
+    // An unsupported joint type, on its line.
+    let line = text
+        .lines()
+        .position(|l| l.contains("<PinJoint name=\"ankle_r\""))
+        .map(|i| i + 1);
+    let start = text
+        .find("<PinJoint name=\"ankle_r\"")
+        .expect("ankle_r is a PinJoint");
+    let end = start + text[start..].find("</PinJoint>").unwrap();
+    let bad = format!(
+        "{}<EllipsoidJoint{}</EllipsoidJoint>{}",
+        &text[..start],
+        &text[start + "<PinJoint".len()..end],
+        &text[end + "</PinJoint>".len()..]
+    );
+    let err = refused(&bad);
+    if let Some(line) = line {
+        assert!(
+            err.contains(&format!("synthetic_bad.osim:{line}:")),
+            "{err}"
+        );
+        assert!(err.contains("EllipsoidJoint is not supported"), "{err}");
+    } else {
+        assert!(err.contains("not supported"), "{err}");
+    }
+    // A path point on a body the model does not have.
+    let bad = text.replacen(
+        "<socket_parent_frame>/bodyset/pelvis</socket_parent_frame>",
+        "<socket_parent_frame>/bodyset/nowhere</socket_parent_frame>",
+        1,
+    );
+    let err = refused(&bad);
+    assert!(err.contains("unknown body `nowhere`"), "{err}");
+    // A missing file.
+    let dir = tempfile::tempdir().unwrap();
+    let err = from_osim::execute(&job(dir.path().join("absent.osim"), dir.path()))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("absent.osim"), "{err}");
+}
