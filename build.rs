@@ -101,12 +101,13 @@ fn main() {
     );
 }
 
-/// Hash of the code that builds derived models (`src/mjcf`, `src/sim`), so models cached
+/// Hash of the code that builds derived and converted models (`src/mjcf`, `src/sim`,
+/// `opensim_convert/src/convert`), so models cached
 /// under `.cache/models/` are rebuilt whenever that code changes.
 fn edit_code_hash() -> String {
     use sha2::{Digest, Sha256};
     let mut files = Vec::new();
-    for dir in ["src/mjcf", "src/sim"] {
+    for dir in ["src/mjcf", "src/sim", "opensim_convert/src/convert"] {
         println!("cargo::rerun-if-changed={dir}");
         if let Ok(entries) = std::fs::read_dir(dir) {
             files.extend(entries.filter_map(|e| e.ok()).map(|e| e.path()));

@@ -189,10 +189,20 @@ const SCALED: &str = "(scaled by";
 const SCALED_SUFFIX: &str = "-scaled";
 
 /// Millard muscles for the elastic pipeline: the rigid muscle's own force, optimal fiber and
-/// tendon slack lengths (from the MJCF), so the two pipelines differ in the tendon only.
+/// tendon slack lengths (from the MJCF), so the two pipelines differ in the tendon only. A
+/// model converted from OpenSim (`mjcf from-osim`) has its .osim's parameters in a sidecar
+/// (`NAME.muscles.json`), which also gives pennation.
 pub fn elastic_muscles(model: &Model) -> Result<ElasticMuscles, BenchmarkError> {
     let map = sources::MuscleMap::builtin().map_err(|e| BenchmarkError::Invalid(e.to_string()))?;
-    let rows = sources::millard_params(model, &[], &[], &map, LengthSource::Mjcf);
+    let sidecar = crate::mjcf::from_osim::sidecar_path(std::path::Path::new(model.label()));
+    let (osim, lengths) = if sidecar.is_file() {
+        let m = crate::mjcf::from_osim::read_sidecar(&sidecar)
+            .map_err(|e| BenchmarkError::Invalid(e.to_string()))?;
+        (m, LengthSource::Osim)
+    } else {
+        (Vec::new(), LengthSource::Mjcf)
+    };
+    let rows = sources::millard_params(model, &osim, &[], &map, lengths);
     Ok(ElasticMuscles(
         rows.into_iter()
             .map(|r| Millard::new(r.params))

@@ -2,7 +2,8 @@
 //!
 //! `build.rs` unpacks the pinned `musclemimic_models==1.0.6` wheel into the repo's `.cache/`;
 //! [`myofullbody`] and [`resolve`] find files there. A model argument on the command line is
-//! either one of [`NAMES`] or a path to an MJCF file. The MM240 models are built from their
+//! either one of [`NAMES`], a path to an MJCF file, or an OpenSim .osim, converted
+//! (`mjcf from-osim`) on first use and cached by content. The MM240 models are built from their
 //! recipes (`mjcf/recipes/`) on first use and cached.
 
 use std::path::{Path, PathBuf};
@@ -52,7 +53,36 @@ pub fn resolve(name_or_path: &str) -> Result<PathBuf, ModelError> {
         // Derived models are built from their recipes on first use and cached.
         name @ ("mm240-3d" | "mm240-2d") => crate::mjcf::recipe::built(name)
             .map_err(|e| ModelError::Build(name.to_owned(), e.to_string())),
+        other if Path::new(other).is_file() && other.to_ascii_lowercase().ends_with(".osim") => {
+            converted(Path::new(other))
+        }
         other if Path::new(other).is_file() => Ok(PathBuf::from(other)),
         other => Err(ModelError::Unknown(other.to_owned())),
     }
+}
+
+/// An OpenSim model converted to MJCF, cached under its content's and the converter's hashes (with its
+/// `.muscles.json` sidecar next to it).
+pub fn converted(osim: &Path) -> Result<PathBuf, ModelError> {
+    let build = |e: String| ModelError::Build(osim.display().to_string(), e);
+    let hash = crate::provision::sha256_file(osim).map_err(|e| build(e.to_string()))?;
+    let stem = osim.file_stem().and_then(|s| s.to_str()).unwrap_or("model");
+    let dir = cache_dir().join("models");
+    // The converter's code hash (build.rs) keys it too, so a code change converts anew.
+    let out = dir.join(format!(
+        "{stem}-osim-{}-{}.xml",
+        &hash[..16],
+        env!("MUSCLEBENCH_EDIT_CODE_HASH")
+    ));
+    if out.is_file() {
+        return Ok(out);
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| build(e.to_string()))?;
+    let c = crate::mjcf::from_osim::from_osim(osim).map_err(|e| build(e.to_string()))?;
+    let sidecar = crate::mjcf::from_osim::sidecar_path(&out);
+    let json = crate::mjcf::from_osim::muscles_json(&c.osim);
+    crate::io::write_atomic(&sidecar, json.as_bytes(), true).map_err(|e| build(e.to_string()))?;
+    crate::io::write_atomic(&out, c.doc.to_xml().as_bytes(), true)
+        .map_err(|e| build(e.to_string()))?;
+    Ok(out)
 }

@@ -38,6 +38,8 @@ pub struct Converted {
     pub model: Model,
     /// Per muscle: the measured MTU length range (m) and the MuJoCo `range` set from it.
     pub ranges: Vec<(String, [f64; 2], [f64; 2])>,
+    /// Per muscle: MuJoCo's curve parameters fitted to the OpenSim muscle's curves.
+    pub gains: Vec<(String, super::osim_gains::Gains)>,
 }
 
 fn osim_err(e: opensim_convert::OsimError) -> MjcfError {
@@ -154,7 +156,12 @@ pub fn from_osim(path: &Path) -> Result<Converted, MjcfError> {
         }
         ranges.push((muscle.clone(), lr, range));
     }
-    set_muscles(&mut doc, &ranges, &params);
+    let gains: Vec<_> = ranges
+        .iter()
+        .map(|(m, _, _)| (m.clone(), super::osim_gains::fit(params[m.as_str()])))
+        .collect();
+    set_muscles(&mut doc, &ranges, &gains, &params);
+    add_mimic_sites(&mut doc, &osim)?;
     let model = doc.compile()?;
     Ok(Converted {
         osim,
@@ -162,14 +169,86 @@ pub fn from_osim(path: &Path) -> Result<Converted, MjcfError> {
         doc,
         model,
         ranges,
+        gains,
     })
+}
+
+/// MuscleMimic's mimic sites (at body origins, as `mjcf add-mimic-sites` places them on
+/// MyoFullBody) on the gait2392 family's bodies: the torso stands in for lumbar1, and for the
+/// head 0.5 m above the lumbar joint when the model has no head; a missing talus gives the
+/// calcaneus, missing toes gait2392's MTP location on it.
+fn add_mimic_sites(doc: &mut Document, osim: &OsimModel) -> Result<(), MjcfError> {
+    let has = |b: &str| osim.bodies.iter().any(|x| x.name == b);
+    let mut sites = Vec::new();
+    let mut put = |site: &str, bodies: &[&str], pos: [f64; 3]| {
+        if let Some(b) = bodies.iter().find(|b| has(b)) {
+            sites.push((site.to_owned(), (*b).to_owned(), pos));
+        }
+    };
+    put("pelvis_mimic", &["pelvis"], [0.0; 3]);
+    put("upper_body_mimic", &["torso", "lumbar1"], [0.0; 3]);
+    if has("head") {
+        put("head_mimic", &["head"], [0.0; 3]);
+    } else {
+        put("head_mimic", &["torso"], [0.0, 0.5, 0.0]);
+    }
+    for (side, s) in [("left", "l"), ("right", "r")] {
+        put(
+            &format!("{side}_hip_mimic"),
+            &[&format!("femur_{s}")],
+            [0.0; 3],
+        );
+        put(
+            &format!("{side}_knee_mimic"),
+            &[&format!("tibia_{s}")],
+            [0.0; 3],
+        );
+        put(
+            &format!("{side}_ankle_mimic"),
+            &[&format!("talus_{s}"), &format!("calcn_{s}")],
+            [0.0; 3],
+        );
+        if has(&format!("toes_{s}")) {
+            put(
+                &format!("{side}_toes_mimic"),
+                &[&format!("toes_{s}")],
+                [0.0; 3],
+            );
+        } else {
+            // A one-piece foot: gait2392's MTP joint location in the calcaneus.
+            put(
+                &format!("{side}_toes_mimic"),
+                &[&format!("calcn_{s}")],
+                [0.1788, -0.002, 0.00108],
+            );
+        }
+        put(
+            &format!("{side}_shoulder_mimic"),
+            &[&format!("humerus_{s}")],
+            [0.0; 3],
+        );
+        put(
+            &format!("{side}_elbow_mimic"),
+            &[&format!("ulna_{s}")],
+            [0.0; 3],
+        );
+        put(
+            &format!("{side}_hand_mimic"),
+            &[&format!("hand_{s}"), &format!("lunate_{s}")],
+            [0.0; 3],
+        );
+    }
+    super::add_sites(doc, &sites, &mut super::EditLog::default())
 }
 
 fn set_muscles(
     doc: &mut Document,
     ranges: &[(String, [f64; 2], [f64; 2])],
+    gains: &[(String, super::osim_gains::Gains)],
     params: &BTreeMap<&str, &opensim_convert::OsimMuscle>,
 ) {
+    let gains: BTreeMap<&str, &super::osim_gains::Gains> =
+        gains.iter().map(|(n, g)| (n.as_str(), g)).collect();
     let by_name: BTreeMap<&str, ([f64; 2], [f64; 2])> = ranges
         .iter()
         .map(|(n, lr, r)| (n.as_str(), (*lr, *r)))
@@ -187,10 +266,11 @@ fn set_muscles(
             if let Some((lr, r)) = by_name.get(name.as_str()) {
                 set_attr(a, "lengthrange", &format_numbers(lr));
                 set_attr(a, "range", &format_numbers(r));
-                // MuJoCo's muscle needs lmin < range0 and range1 < lmax.
-                set_attr(a, "lmin", &format_numbers(&[(r[0] - 0.05).min(0.5)]));
-                // (Below l_ts the rigid tendon is slack and the normalised length is negative.)
-                set_attr(a, "lmax", &format_numbers(&[(r[1] + 0.05).max(1.6)]));
+                let g = gains[name.as_str()];
+                set_attr(a, "lmin", &format_numbers(&[g.lmin]));
+                set_attr(a, "lmax", &format_numbers(&[g.lmax]));
+                set_attr(a, "fpmax", &format_numbers(&[g.fpmax]));
+                set_attr(a, "fvmax", &format_numbers(&[g.fvmax]));
             }
             if let Some(v) = params[name.as_str()]
                 .properties
@@ -380,6 +460,16 @@ pub fn report_markdown(c: &Converted, errors: Option<&[PathError]>) -> String {
         };
         let _ = writeln!(s, "| {} | {} | {v:.3} {unit} |", f.joint, f.driver);
     }
+    s.push_str(
+        "\n## MuJoCo muscles\n\nlengthrange from sweeping the free coordinates; range = (lengthrange - tendon_slack_length) / optimal_fiber_length; lmin, lmax, fpmax fitted to the Millard curves (osim_gains), with the RMS misfit in normalised force:\n\n| muscle | lengthrange (m) | range | lmin | lmax | fpmax | fvmax | active RMS | passive RMS |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for ((m, lr, r), (_, g)) in c.ranges.iter().zip(&c.gains) {
+        let _ = writeln!(
+            s,
+            "| {m} | {:.4}-{:.4} | {:.3}-{:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {:.3} |",
+            lr[0], lr[1], r[0], r[1], g.lmin, g.lmax, g.fpmax, g.fvmax, g.active_rms, g.passive_rms
+        );
+    }
     if let Some(errors) = errors {
         s.push_str("\n## Against OpenSim 4.6\n\nRMS over each free coordinate's range (others at default), per muscle:\n\n| muscle | MTU length RMS (mm) | moment arm RMS (mm) |\n|---|---|---|\n");
         for (m, l, r) in per_muscle(errors) {
@@ -551,3 +641,37 @@ pub const REPORT_FILES: [&str; 4] = [
     "validation.svg",
     "validation.png",
 ];
+
+/// Reads a muscle sidecar written by [`muscles_json`].
+pub fn read_sidecar(path: &Path) -> Result<Vec<opensim_convert::OsimMuscle>, MjcfError> {
+    let bad = |m: String| MjcfError::Read {
+        path: path.to_path_buf(),
+        message: m,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let muscles = v["muscles"]
+        .as_array()
+        .ok_or_else(|| bad("no `muscles` list".into()))?;
+    muscles
+        .iter()
+        .map(|m| {
+            let name = m["name"].as_str().unwrap_or_default().to_owned();
+            let num = |k: &str| {
+                m[k].as_f64()
+                    .ok_or_else(|| bad(format!("muscle `{name}`: no number `{k}`")))
+            };
+            Ok(opensim_convert::OsimMuscle {
+                kind: m["kind"].as_str().unwrap_or_default().to_owned(),
+                max_isometric_force: num("max_isometric_force")?,
+                optimal_fiber_length: num("optimal_fiber_length")?,
+                tendon_slack_length: num("tendon_slack_length")?,
+                pennation_angle_at_optimal: num("pennation_angle_at_optimal")?,
+                properties: serde_json::from_value(m["properties"].clone()).unwrap_or_default(),
+                curves: serde_json::from_value(m["curves"].clone()).unwrap_or_default(),
+                line: 0,
+                name,
+            })
+        })
+        .collect()
+}

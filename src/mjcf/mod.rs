@@ -15,6 +15,7 @@ pub mod from_osim;
 mod fuse;
 mod info;
 mod lengthrange;
+pub mod osim_gains;
 pub mod recipe;
 mod scale;
 pub mod spatial;

@@ -84,6 +84,8 @@ fn jobs(req: &Request, notes: &mut Vec<String>) -> Result<Vec<Job>, RetargetErro
                             .map_err(|e| RetargetError::Data(format!("{}: {e}", p.display())))?;
                         source::read_map(&text, &p.display().to_string())?
                     }
+                    // A model converted from OpenSim has the .mot's own coordinates.
+                    None if req.source.index().joint("root").is_none() => BTreeMap::new(),
                     None => source::read_map(source::OPENSIM_COORDINATES, "built-in OpenSim map")?,
                 });
             }

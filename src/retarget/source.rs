@@ -89,14 +89,17 @@ pub fn mot_poses(
         }
     }
     let index = model.index();
+    // MyoSuite models carry the pelvis as a free joint `root`; a model converted from OpenSim
+    // (`mjcf from-osim`) has the pelvis coordinates themselves, which map by name.
     let root = index
         .joint("root")
-        .filter(|&j| index.joints[j].kind == JointKind::Free)
-        .ok_or_else(|| RetargetError::MissingCoordinate {
+        .filter(|&j| index.joints[j].kind == JointKind::Free);
+    if root.is_none() && !PELVIS.iter().any(|p| index.joint(p).is_some()) {
+        return Err(RetargetError::MissingCoordinate {
             model: model.label().to_owned(),
-            name: "root (free joint)".into(),
-        })?;
-    let root_adr = index.joints[root].qpos_adr;
+            name: "root (free joint) or the pelvis coordinates".into(),
+        });
+    }
     // model coordinate -> (column, sign, scale to SI)
     let mut plan = Vec::new();
     let mut used = std::collections::BTreeSet::new();
@@ -118,7 +121,10 @@ pub fn mot_poses(
     let missing: Vec<&str> = storage
         .labels
         .iter()
-        .filter(|l| !used.contains(*l) && !PELVIS.contains(&l.as_str()))
+        .filter(|l| {
+            let root_column = root.is_some() && PELVIS.contains(&l.as_str());
+            !used.contains(*l) && !root_column
+        })
         .map(String::as_str)
         .collect();
     if !missing.is_empty() && !ignore_missing {
@@ -142,6 +148,12 @@ pub fn mot_poses(
             let v = storage.columns[c][k] * scale;
             q[adr] = range.map(|[lo, hi]| v.clamp(lo, hi)).unwrap_or(v);
         }
+        let Some(root) = root else {
+            model.apply_couplings(&mut q);
+            poses.push(q);
+            continue;
+        };
+        let root_adr = index.joints[root].qpos_adr;
         let get = |name: &str| col(name).map(|c| c[k]).unwrap_or(0.0);
         // OpenSim x forward, y up, z right -> MuJoCo forward -y, up z, right -x.
         q[root_adr] = q0[root_adr] - get("pelvis_tz");
