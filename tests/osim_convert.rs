@@ -442,3 +442,151 @@ fn a_scaled_osim_converts_to_what_mjcf_scale_makes_of_the_generic_one() {
         a["tibia_r"]
     );
 }
+
+/// A synthetic OpenSim 4 model with one of each standard joint type, chained, with offset
+/// frames on both sides of every joint.
+fn synthetic_joints_osim() -> String {
+    let body = |name: &str| {
+        format!(
+            "<Body name=\"{name}\"><mass>1.5</mass><mass_center>0.01 -0.02 0.03</mass_center><inertia>0.1 0.2 0.15 0.01 0 0.02</inertia></Body>"
+        )
+    };
+    let coord = |name: &str| {
+        format!(
+            "<Coordinate name=\"{name}\"><default_value>0</default_value><range>-3 3</range><clamped>false</clamped><locked>false</locked></Coordinate>"
+        )
+    };
+    let joint = |kind: &str, name: &str, parent: &str, child: &str, coords: &[&str], k: f64| {
+        format!(
+            "<{kind} name=\"{name}\"><socket_parent_frame>{name}_p</socket_parent_frame><socket_child_frame>{name}_c</socket_child_frame>\
+             <coordinates>{}</coordinates><frames>\
+             <PhysicalOffsetFrame name=\"{name}_p\"><socket_parent>{parent}</socket_parent><translation>{} 0.2 -0.05</translation><orientation>0.3 {} -0.2</orientation></PhysicalOffsetFrame>\
+             <PhysicalOffsetFrame name=\"{name}_c\"><socket_parent>/bodyset/{child}</socket_parent><translation>-0.02 {} 0.01</translation><orientation>{} 0.1 0.4</orientation></PhysicalOffsetFrame>\
+             </frames></{kind}>",
+            coords.iter().map(|c| coord(c)).collect::<String>(),
+            0.1 * k,
+            -0.2 * k,
+            0.05 * k,
+            0.15 * k
+        )
+    };
+    let bodies = ["b1", "b2", "b3", "b4", "b5", "b6"].map(body).join("");
+    let joints = [
+        joint(
+            "FreeJoint",
+            "free",
+            "/ground",
+            "b1",
+            &["f_rx", "f_ry", "f_rz", "f_tx", "f_ty", "f_tz"],
+            1.0,
+        ),
+        joint("SliderJoint", "slider", "/bodyset/b1", "b2", &["s"], 2.0),
+        joint(
+            "BallJoint",
+            "ball",
+            "/bodyset/b2",
+            "b3",
+            &["b_x", "b_y", "b_z"],
+            -1.0,
+        ),
+        joint(
+            "UniversalJoint",
+            "universal",
+            "/bodyset/b3",
+            "b4",
+            &["u_1", "u_2"],
+            0.5,
+        ),
+        joint(
+            "GimbalJoint",
+            "gimbal",
+            "/bodyset/b4",
+            "b5",
+            &["g_1", "g_2", "g_3"],
+            -0.7,
+        ),
+        joint(
+            "PlanarJoint",
+            "planar",
+            "/bodyset/b5",
+            "b6",
+            &["p_rz", "p_tx", "p_ty"],
+            1.3,
+        ),
+    ]
+    .join("");
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"40000\"><Model name=\"synthetic_joints\">\
+         <gravity>0 -9.80665 0</gravity><Ground name=\"ground\"/><BodySet><objects>{bodies}</objects></BodySet>\
+         <JointSet><objects>{joints}</objects></JointSet></Model></OpenSimDocument>\n"
+    )
+}
+
+#[test]
+fn every_standard_joint_type_places_bodies_as_opensims_transform_does() {
+    // MuJoCo's body poses of the converted model against OpenSim's definition of each joint
+    // (X_PF X_FM(q) X_BM^-1, evaluated by the converter's own kinematics), at random poses.
+    use opensim_convert::convert::{self, frame, kinematics};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synthetic_joints.osim");
+    std::fs::write(&path, synthetic_joints_osim()).unwrap();
+    let osim = convert::read_model(&path).unwrap();
+    let c = convert::convert(&osim).unwrap();
+    let model = musclebench::sim::Model::from_xml_str(&c.mjcf, "synthetic_joints").unwrap();
+    assert_eq!(model.nq(), 6 + 1 + 3 + 2 + 3 + 3);
+    let mj = kinematics::all_mj_joints(&osim);
+    let up = frame::axis_angle([1.0, 0.0, 0.0], std::f64::consts::FRAC_PI_2);
+    let mut seed = 12345u64;
+    let mut rand = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let mut d = model.make_data();
+    for _ in 0..20 {
+        let q: std::collections::BTreeMap<String, f64> = osim
+            .joints
+            .iter()
+            .flat_map(|j| j.coordinates.iter())
+            .map(|c| (c.name.clone(), rand()))
+            .collect();
+        let mut qpos = vec![0.0; model.nq()];
+        for m in mj.iter().flatten() {
+            let j = model.index().joint(&m.name).unwrap();
+            qpos[model.index().joints[j].qpos_adr] = kinematics::drive_value(&m.drive, &q);
+        }
+        d.set_pose(&qpos).unwrap();
+        let want = kinematics::body_poses(&osim, &q);
+        for (b, info) in model.index().bodies.iter().enumerate().skip(1) {
+            let x = want[&info.name];
+            let p = frame::mat_vec(&up, x.pos);
+            let got = d.body_pos(b);
+            for k in 0..3 {
+                assert!(
+                    (got[k] - p[k]).abs() < 1e-12,
+                    "{}: {got:?} vs {p:?}",
+                    info.name
+                );
+            }
+            let r = frame::mat_mul(&up, &x.rot);
+            let qw = frame::quat(&r);
+            let gq = d.body_quat(b);
+            let dot: f64 = (0..4).map(|k| qw[k] * gq[k]).sum();
+            assert!(dot.abs() > 1.0 - 1e-12, "{}: {gq:?} vs {qw:?}", info.name);
+        }
+    }
+    // Hand check: the slider moves b2 along its parent frame's x axis by s.
+    let at = |s: f64| {
+        let mut q: std::collections::BTreeMap<String, f64> = Default::default();
+        q.insert("s".into(), s);
+        kinematics::body_poses(&osim, &q)["b2"].pos
+    };
+    let (a, b) = (at(0.0), at(0.25));
+    let axis = kinematics::body_poses(&osim, &Default::default())["b1"]
+        .then(&osim.joints[1].parent_frame)
+        .rot;
+    for k in 0..3 {
+        assert!((b[k] - a[k] - 0.25 * axis[k][0]).abs() < 1e-12);
+    }
+}

@@ -249,6 +249,25 @@ pub fn read_model(path: impl AsRef<Path>) -> Result<OsimModel, OsimError> {
         });
     }
 
+    // Elements with no MuJoCo counterpart here, counted so none goes unmentioned.
+    for set in ["ControllerSet", "ProbeSet", "ComponentSet"] {
+        let n = objects(model, set).len();
+        if n > 0 {
+            warnings.push(format!("{n} element(s) of the {set} are not converted"));
+        }
+    }
+    let mut meshes = Vec::new();
+    model.find_all(
+        &|e| e.name == "Mesh" || e.name == "DisplayGeometry",
+        &|e| e.name == "defaults",
+        &mut meshes,
+    );
+    if !meshes.is_empty() {
+        warnings.push(format!(
+            "{} mesh geometries (visual only) are not converted",
+            meshes.len()
+        ));
+    }
     let markers = crate::markers::read_markers(path)?
         .into_iter()
         .map(|m| Marker {
