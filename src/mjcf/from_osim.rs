@@ -482,14 +482,14 @@ pub fn report_markdown(c: &Converted, errors: Option<&[PathError]>) -> String {
 /// A bar figure of the per-muscle RMS errors (mm), with the 1 mm and 2 mm targets.
 pub fn report_svg(errors: &[PathError]) -> String {
     let rows = per_muscle(errors);
-    let (w, bar, left) = (760.0, 14.0, 150.0);
+    let (w, bar, left) = (800.0, 14.0, 150.0);
     let h = 60.0 + bar * rows.len() as f64;
     let xmax = rows
         .iter()
         .map(|r| (r.1 * 1e3).max(r.2 * 1e3))
         .fold(3.0, f64::max);
-    let panel = (w - left - 40.0) / 2.0;
-    let x = |p: usize, v: f64| left + p as f64 * (panel + 20.0) + panel * (v / xmax).min(1.0);
+    let panel = (w - left - 90.0) / 2.0;
+    let x = |p: usize, v: f64| left + p as f64 * (panel + 45.0) + panel * (v / xmax).min(1.0);
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"10\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     );
@@ -508,6 +508,16 @@ pub fn report_svg(errors: &[PathError]) -> String {
             h - 20.0
         );
     }
+    for p in 0..2 {
+        for t in [0.0, 0.5 * xmax, xmax] {
+            let _ = writeln!(
+                s,
+                "<text x=\"{:.2}\" y=\"{}\" text-anchor=\"middle\">{t:.1}</text>",
+                x(p, t),
+                h - 6.0
+            );
+        }
+    }
     for (i, (m, l, r)) in rows.iter().enumerate() {
         let y = 30.0 + bar * i as f64;
         let _ = writeln!(
@@ -523,6 +533,12 @@ pub fn report_svg(errors: &[PathError]) -> String {
                 x(p, 0.0),
                 x(p, *v) - x(p, 0.0),
                 bar - 3.0
+            );
+            let _ = writeln!(
+                s,
+                "<text x=\"{:.2}\" y=\"{}\" font-size=\"8\">{v:.2}</text>",
+                x(p, *v) + 3.0,
+                y + bar - 5.0
             );
         }
     }
