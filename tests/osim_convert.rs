@@ -153,6 +153,7 @@ fn job(osim: PathBuf, dir: &Path) -> Job {
         reference: Some(reference("H0918v3_paths.csv")),
         python: "python3".into(),
         points: 21,
+        tune_wraps: false,
         force: false,
     }
 }
@@ -589,4 +590,33 @@ fn every_standard_joint_type_places_bodies_as_opensims_transform_does() {
     for k in 0..3 {
         assert!((b[k] - a[k] - 0.25 * axis[k][0]).abs() < 1e-12);
     }
+}
+
+#[test]
+fn tuning_wrap_sides_against_opensim_brings_rajagopal_closer() {
+    // --tune-wraps enforces a wrap's quadrant only where that helps the muscles using it; the
+    // tuned model as a whole must then sit closer to OpenSim than the untuned one.
+    let osim = shared("opensim-models/Rajagopal/Rajagopal2016.osim");
+    let reference = reference("Rajagopal2016_paths.csv");
+    let chosen = from_osim::tune_wraps(&osim, &reference).unwrap();
+    assert!(!chosen.is_empty());
+    let total = |e: &[PathError]| -> f64 {
+        per_muscle(e)
+            .iter()
+            .map(|(_, l, r)| (l / 1e-3).powi(2) + (r / 2e-3).powi(2))
+            .sum()
+    };
+    let base = from_osim::validate(&from_osim::from_osim(&osim).unwrap(), &reference).unwrap();
+    let options = opensim_convert::convert::Options { side_sites: chosen };
+    let tuned = from_osim::validate(
+        &from_osim::from_osim_with(&osim, &options).unwrap(),
+        &reference,
+    )
+    .unwrap();
+    assert!(
+        total(&tuned) < total(&base),
+        "{} vs {}",
+        total(&tuned),
+        total(&base)
+    );
 }

@@ -74,6 +74,10 @@ enum Command {
         /// Points per coordinate in the validation sweep.
         #[arg(long, default_value_t = 21)]
         points: usize,
+        /// Enforce OpenSim's wrap quadrants (MuJoCo side sites) where that brings the muscles
+        /// closer to OpenSim's sweep, wrap by wrap (needs --report).
+        #[arg(long)]
+        tune_wraps: bool,
         /// Replace outputs that exist.
         #[arg(long)]
         force: bool,
@@ -250,6 +254,7 @@ fn run(args: Cli) -> Result<()> {
             reference,
             python,
             points,
+            tune_wraps,
             force,
         } => {
             let job = mjcf::from_osim::Job {
@@ -259,6 +264,7 @@ fn run(args: Cli) -> Result<()> {
                 reference,
                 python,
                 points,
+                tune_wraps,
                 force,
             };
             let outcome = mjcf::from_osim::execute(&job)?;

@@ -14,4 +14,4 @@ pub mod write;
 
 pub use model::OsimModel;
 pub use read::read_model;
-pub use write::{Conversion, Fit, convert};
+pub use write::{Conversion, Fit, Options, convert, convert_with};

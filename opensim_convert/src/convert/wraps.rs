@@ -11,18 +11,20 @@ use super::emit::{BodyExtras, num, nums, pose_attrs, y_up_to_z_up};
 use super::frame::{self, Transform, Vec3};
 use super::model::{MusclePath, OsimModel, WrapObject, WrapShape};
 
-/// Wrap geom name and wrap object, by OpenSim wrap name.
-pub(super) type WrapGeoms<'a> = BTreeMap<&'a str, (String, &'a WrapObject)>;
+/// Wrap geom name, wrap object and side site (if its quadrant is enforced), by OpenSim wrap
+/// name.
+pub(super) type WrapGeoms<'a> = BTreeMap<&'a str, (String, &'a WrapObject, Option<String>)>;
 
 /// Adds each active wrap object as a geom of its body.
 pub(super) fn geoms<'a>(
     model: &'a OsimModel,
     ground: &str,
+    side_sites: &BTreeSet<String>,
     extras: &mut BTreeMap<String, BodyExtras>,
     notes: &mut Vec<String>,
 ) -> WrapGeoms<'a> {
-    let mut constrained = Vec::new();
-    let mut wrap_geom: BTreeMap<&str, (String, &super::model::WrapObject)> = BTreeMap::new();
+    let (mut constrained, mut enforced) = (Vec::new(), Vec::new());
+    let mut wrap_geom: WrapGeoms = BTreeMap::new();
     for b in &model.bodies {
         for w in &b.wraps {
             if !w.active {
@@ -74,18 +76,50 @@ pub(super) fn geoms<'a>(
             "<geom name=\"{geom}\" {xml}{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".4 .6 .9 .3\"/>",
             pose_attrs(&frame_in_body)
         ));
-            // OpenSim's quadrant is not carried as a MuJoCo side site: a side site makes MuJoCo
-            // wrap whenever the path passes on the other side, even clear of the surface,
-            // where OpenSim does not wrap (Rajagopal2016's iliacus: 144 mm RMS with side sites,
-            // 0.1 mm without). MuJoCo then wraps, like OpenSim, only where the path cuts the
-            // surface, on the shorter side.
-            if quadrant(&w.quadrant).is_some() {
-                constrained.push(w.name.clone());
+            // OpenSim's quadrant is not carried as a MuJoCo side site unless asked: a side site
+            // makes MuJoCo wrap whenever the path passes on the other side, even clear of the
+            // surface, where OpenSim does not wrap (Rajagopal2016's iliacus: 144 mm RMS with
+            // side sites, 0.1 mm without). Without one MuJoCo wraps, like OpenSim, only where
+            // the path cuts the surface, but on the shorter side, which is sometimes the
+            // other one (its gluteus maximus). `mjcf from-osim --tune-wraps` chooses per wrap
+            // against OpenSim.
+            let mut side = None;
+            if let Some((axis, sign)) = quadrant(&w.quadrant) {
+                if side_sites.contains(&w.name) {
+                    let radius = match &w.shape {
+                        WrapShape::Cylinder { radius, .. } | WrapShape::Sphere { radius } => {
+                            *radius
+                        }
+                        WrapShape::Ellipsoid { dimensions } => {
+                            (dimensions[0] * dimensions[1] * dimensions[2]).cbrt()
+                        }
+                        WrapShape::Torus { outer, .. } => *outer,
+                    };
+                    let mut d = [0.0; 3];
+                    d[axis] = sign * 1.5 * radius;
+                    let name = format!("{geom}-side");
+                    extras
+                        .entry(b.name.clone())
+                        .or_default()
+                        .sites
+                        .push((name.clone(), frame_in_body.apply(d)));
+                    side = Some(name);
+                    enforced.push(w.name.clone());
+                } else {
+                    constrained.push(w.name.clone());
+                }
             }
-            wrap_geom.insert(w.name.as_str(), (geom, w));
+            wrap_geom.insert(w.name.as_str(), (geom, w, side));
         }
     }
 
+    if !enforced.is_empty() {
+        notes.push(format!(
+            "{} wrap objects have their OpenSim quadrant enforced by a MuJoCo side site ({})",
+            enforced.len(),
+            enforced.join(", ")
+        ));
+    }
     if !constrained.is_empty() {
         notes.push(format!(
         "{} wrap objects have an OpenSim quadrant, which is not enforced: MuJoCo wraps where the path cuts the surface, on the shorter side ({})",
@@ -112,7 +146,7 @@ pub(super) fn place(
     let mut choices: Vec<(f64, usize, usize)> = Vec::new(); // (clearance, segment, wrap)
     let mut wraps = Vec::new();
     for pw in &mp.wraps {
-        let Some((geom, w)) = wrap_geom.get(pw.object.as_str()) else {
+        let Some((geom, w, side)) = wrap_geom.get(pw.object.as_str()) else {
             notes.push(format!(
                 "path wrap `{}` of `{}` names no converted wrap object",
                 pw.object, m.name
@@ -134,7 +168,7 @@ pub(super) fn place(
                 ));
             }
         }
-        wraps.push((pw, geom));
+        wraps.push((pw, geom, side));
     }
     choices.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut on_segment: BTreeMap<usize, String> = BTreeMap::new();
@@ -143,10 +177,15 @@ pub(super) fn place(
         if on_segment.contains_key(&s) || placed_wraps.contains(&k) {
             continue;
         }
-        on_segment.insert(s, format!("<geom geom=\"{}\"/>", wraps[k].1));
+        let side = wraps[k]
+            .2
+            .as_ref()
+            .map(|s| format!(" sidesite=\"{s}\""))
+            .unwrap_or_default();
+        on_segment.insert(s, format!("<geom geom=\"{}\"{side}/>", wraps[k].1));
         placed_wraps.insert(k);
     }
-    for (k, (pw, _)) in wraps.iter().enumerate() {
+    for (k, (pw, _, _)) in wraps.iter().enumerate() {
         if !placed_wraps.contains(&k) {
             notes.push(format!(
             "wrap `{}` of `{}` has no path segment of its own in its range (MuJoCo takes one wrap per segment); dropped",

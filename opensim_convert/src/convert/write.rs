@@ -55,8 +55,21 @@ struct Equality {
     polycoef: [f64; 5],
 }
 
+/// Choices the conversion leaves to the caller.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Wrap objects whose OpenSim quadrant is enforced with a MuJoCo side site (by default
+    /// none: see [`super::wraps`]).
+    pub side_sites: BTreeSet<String>,
+}
+
 /// Converts a model to MJCF.
 pub fn convert(model: &OsimModel) -> Result<Conversion, OsimError> {
+    convert_with(model, &Options::default())
+}
+
+/// Converts a model to MJCF with `options`.
+pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, OsimError> {
     let err = |line: usize, message: String| OsimError::Element {
         path: model.path.clone(),
         line,
@@ -259,7 +272,7 @@ pub fn convert(model: &OsimModel) -> Result<Conversion, OsimError> {
     };
 
     // Wrap geoms.
-    let wrap_geom = wraps::geoms(model, &ground, &mut extras, &mut notes);
+    let wrap_geom = wraps::geoms(model, &ground, &options.side_sites, &mut extras, &mut notes);
     // Muscle paths.
     let mut tendons_xml = String::new();
     let mut actuators_xml = String::new();

@@ -1,0 +1,257 @@
+//! The `mjcf from-osim` job: conversion, validation when asked, and the report (Markdown
+//! table, CSV, figure), every file written atomically.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use opensim_convert::convert;
+
+use super::{
+    Converted, PathError, from_osim_with, muscles_json, per_muscle, run_opensim, sidecar_path,
+    tune_wraps, validate,
+};
+use crate::mjcf::MjcfError;
+
+/// The report's Markdown: conversion notes, fits, and the validation table.
+pub fn report_markdown(c: &Converted, errors: Option<&[PathError]>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# {} converted to MJCF\n", c.osim.path.display());
+    let _ = writeln!(
+        s,
+        "{} bodies, {} joints, {} muscles; MuJoCo: nq {}, nu {}, {} joint equalities.\n",
+        c.osim.bodies.len(),
+        c.osim.joints.len(),
+        c.osim.muscles.len(),
+        c.model.nq(),
+        c.model.nu(),
+        c.model.joint_couplings().len()
+    );
+    s.push_str("## Approximations and elements not carried\n\n");
+    for n in &c.conversion.notes {
+        let _ = writeln!(s, "- {n}");
+    }
+    s.push_str("\n## Polynomial fits (MuJoCo joint equalities, quartic)\n\n| joint | driven by | max error |\n|---|---|---|\n");
+    for f in &c.conversion.fits {
+        let (v, unit) = if f.slide {
+            (f.max_error * 1e3, "mm")
+        } else {
+            (f.max_error.to_degrees(), "deg")
+        };
+        let _ = writeln!(s, "| {} | {} | {v:.3} {unit} |", f.joint, f.driver);
+    }
+    s.push_str(
+        "\n## MuJoCo muscles\n\nlengthrange from sweeping the free coordinates; range = (lengthrange - tendon_slack_length) / optimal_fiber_length; lmin, lmax, fpmax fitted to the Millard curves (osim_gains), with the RMS misfit in normalised force:\n\n| muscle | lengthrange (m) | range | lmin | lmax | fpmax | fvmax | active RMS | passive RMS |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for ((m, lr, r), (_, g)) in c.ranges.iter().zip(&c.gains) {
+        let _ = writeln!(
+            s,
+            "| {m} | {:.4}-{:.4} | {:.3}-{:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} | {:.3} |",
+            lr[0], lr[1], r[0], r[1], g.lmin, g.lmax, g.fpmax, g.fvmax, g.active_rms, g.passive_rms
+        );
+    }
+    if let Some(errors) = errors {
+        s.push_str("\n## Against OpenSim 4.6\n\nRMS over each free coordinate's range (others at default), per muscle:\n\n| muscle | MTU length RMS (mm) | moment arm RMS (mm) |\n|---|---|---|\n");
+        for (m, l, r) in per_muscle(errors) {
+            let _ = writeln!(s, "| {m} | {:.3} | {:.3} |", l * 1e3, r * 1e3);
+        }
+    }
+    s
+}
+
+/// A bar figure of the per-muscle RMS errors (mm), with the 1 mm and 2 mm targets.
+pub fn report_svg(errors: &[PathError]) -> String {
+    let rows = per_muscle(errors);
+    let (w, bar, left) = (800.0, 14.0, 150.0);
+    let h = 60.0 + bar * rows.len() as f64;
+    let xmax = rows
+        .iter()
+        .map(|r| (r.1 * 1e3).max(r.2 * 1e3))
+        .fold(3.0, f64::max);
+    let panel = (w - left - 90.0) / 2.0;
+    let x = |p: usize, v: f64| left + p as f64 * (panel + 45.0) + panel * (v / xmax).min(1.0);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"10\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    for (p, (title, target)) in [
+        ("MTU length RMS error (mm)", 1.0),
+        ("moment arm RMS error (mm)", 2.0),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let _ = writeln!(s, "<text x=\"{}\" y=\"20\">{title}</text>", x(p, 0.0));
+        let _ = writeln!(
+            s,
+            "<line x1=\"{0}\" y1=\"28\" x2=\"{0}\" y2=\"{1}\" stroke=\"red\" stroke-dasharray=\"3,2\"/>",
+            x(p, *target),
+            h - 20.0
+        );
+    }
+    for p in 0..2 {
+        for t in [0.0, 0.5 * xmax, xmax] {
+            let _ = writeln!(
+                s,
+                "<text x=\"{:.2}\" y=\"{}\" text-anchor=\"middle\">{t:.1}</text>",
+                x(p, t),
+                h - 6.0
+            );
+        }
+    }
+    for (i, (m, l, r)) in rows.iter().enumerate() {
+        let y = 30.0 + bar * i as f64;
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{m}</text>",
+            left - 6.0,
+            y + bar - 4.0
+        );
+        for (p, v) in [l * 1e3, r * 1e3].iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "<rect x=\"{}\" y=\"{y}\" width=\"{:.2}\" height=\"{}\" fill=\"#4a7ab7\"/>",
+                x(p, 0.0),
+                x(p, *v) - x(p, 0.0),
+                bar - 3.0
+            );
+            let _ = writeln!(
+                s,
+                "<text x=\"{:.2}\" y=\"{}\" font-size=\"8\">{v:.2}</text>",
+                x(p, *v) + 3.0,
+                y + bar - 5.0
+            );
+        }
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// What `mjcf from-osim` is asked to do.
+pub struct Job {
+    pub osim: PathBuf,
+    /// The MJCF to write; the muscle sidecar goes next to it (`NAME.muscles.json`).
+    pub out: PathBuf,
+    /// Folder for the report (conversion.md, validation.csv, validation.svg, validation.png).
+    pub report: Option<PathBuf>,
+    /// OpenSim's sweep to validate against; without it OpenSim is run through `python`.
+    pub reference: Option<PathBuf>,
+    pub python: String,
+    pub points: usize,
+    /// Enforce OpenSim's wrap quadrants where that matches OpenSim better ([`tune_wraps`];
+    /// needs the report's sweep).
+    pub tune_wraps: bool,
+    pub force: bool,
+}
+
+/// What the job wrote and the validation's per-muscle errors (when a report was asked for).
+pub struct Outcome {
+    pub written: Vec<PathBuf>,
+    pub converted: Converted,
+    pub errors: Option<Vec<PathError>>,
+}
+
+/// Converts, validates when asked, and writes everything (each file atomically; nothing is
+/// written when any step fails, and nothing is replaced without `force`).
+pub fn execute(job: &Job) -> Result<Outcome, MjcfError> {
+    let sidecar = sidecar_path(&job.out);
+    let mut targets = vec![job.out.clone(), sidecar.clone()];
+    if let Some(dir) = &job.report {
+        for f in REPORT_FILES {
+            targets.push(dir.join(f));
+        }
+    } else if job.tune_wraps {
+        return Err(MjcfError::Invalid(
+            "--tune-wraps compares with OpenSim: it needs --report".into(),
+        ));
+    }
+    if !job.force
+        && let Some(t) = targets.iter().find(|t| t.exists())
+    {
+        return Err(crate::io::IoError::Exists(t.clone()).into());
+    }
+    // OpenSim's sweep, when a report is asked for (run now, removed after).
+    let reference = match (&job.report, &job.reference) {
+        (None, _) => None,
+        (Some(_), Some(r)) => Some(r.clone()),
+        (Some(_), None) => {
+            let r = std::env::temp_dir()
+                .join(format!("musclebench-opensim-{}.csv", std::process::id()));
+            run_opensim(&job.python, &job.osim, &r, job.points)?;
+            Some(r)
+        }
+    };
+    let result = convert_and_validate(job, reference.as_deref());
+    if job.reference.is_none()
+        && let Some(r) = &reference
+    {
+        let _ = std::fs::remove_file(r);
+    }
+    let (converted, errors) = result?;
+    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![
+        (job.out.clone(), converted.doc.to_xml().into_bytes()),
+        (sidecar, muscles_json(&converted.osim).into_bytes()),
+    ];
+    if let (Some(dir), Some(e)) = (&job.report, &errors) {
+        let svg = report_svg(e);
+        let png =
+            crate::score::figures::png(&svg, 2.0).map_err(|x| MjcfError::Invalid(x.to_string()))?;
+        let mut csv = String::from(
+            "muscle,coordinate,samples,length_rms_m,length_max_m,moment_arm_rms_m,moment_arm_max_m\n",
+        );
+        for r in e {
+            let _ = writeln!(
+                csv,
+                "{},{},{},{:?},{:?},{:?},{:?}",
+                r.muscle,
+                r.coordinate,
+                r.samples,
+                r.length_rms,
+                r.length_max,
+                r.moment_arm_rms,
+                r.moment_arm_max
+            );
+        }
+        std::fs::create_dir_all(dir)
+            .map_err(|x| MjcfError::Invalid(format!("{}: {x}", dir.display())))?;
+        files.push((
+            dir.join(REPORT_FILES[0]),
+            report_markdown(&converted, Some(e)).into_bytes(),
+        ));
+        files.push((dir.join(REPORT_FILES[1]), csv.into_bytes()));
+        files.push((dir.join(REPORT_FILES[2]), svg.into_bytes()));
+        files.push((dir.join(REPORT_FILES[3]), png));
+    }
+    let mut written = Vec::new();
+    for (path, bytes) in &files {
+        crate::io::write_atomic(path, bytes, job.force)?;
+        written.push(path.clone());
+    }
+    Ok(Outcome {
+        written,
+        converted,
+        errors,
+    })
+}
+
+/// The conversion (tuned when asked) and its errors against `reference`.
+fn convert_and_validate(
+    job: &Job,
+    reference: Option<&Path>,
+) -> Result<(Converted, Option<Vec<PathError>>), MjcfError> {
+    let options = match reference {
+        Some(r) if job.tune_wraps => convert::Options {
+            side_sites: tune_wraps(&job.osim, r)?,
+        },
+        _ => convert::Options::default(),
+    };
+    let converted = from_osim_with(&job.osim, &options)?;
+    let errors = reference.map(|r| validate(&converted, r)).transpose()?;
+    Ok((converted, errors))
+}
+
+/// The report's files, in the order [`execute`] writes them.
+pub const REPORT_FILES: [&str; 4] = [
+    "conversion.md",
+    "validation.csv",
+    "validation.svg",
+    "validation.png",
+];
