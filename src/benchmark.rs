@@ -13,6 +13,7 @@ use rayon::prelude::*;
 use crate::io::gaitdata::SpeedBin;
 use crate::muscle::millard::Millard;
 use crate::muscle::sources::{self, LengthSource};
+use crate::retarget::convention;
 use crate::retarget::{self, Reference, fit};
 use crate::score::{
     self,
@@ -248,10 +249,20 @@ fn waveforms(reference: &Reference, result: &InverseResult, map: &ChannelMap) ->
     for (i, name) in result.muscles.iter().enumerate() {
         add(name, &|f| result.activations[f][i]);
     }
+    // A gait2392-family model's lumped muscles stand for the MyoSuite ones the maps name.
+    for (i, name) in result.muscles.iter().enumerate() {
+        for alias in convention::myosuite_names(name) {
+            if !result.muscles.contains(&alias) {
+                add(&alias, &|f| result.activations[f][i]);
+            }
+        }
+    }
+    // Angles in MyoSuite's convention, which the maps' signs are written against.
     for j in map.joints.values() {
         if let Some(id) = reference.model.index().joint(&j.coordinate) {
             let adr = reference.model.index().joints[id].qpos_adr;
-            add(&j.coordinate, &|f| qpos[f][adr]);
+            let sign = convention::flexion_sign(&reference.model, id);
+            add(&j.coordinate, &|f| sign * qpos[f][adr]);
         }
     }
     Some(w)

@@ -84,5 +84,18 @@ pub fn converted(osim: &Path) -> Result<PathBuf, ModelError> {
     crate::io::write_atomic(&sidecar, json.as_bytes(), true).map_err(|e| build(e.to_string()))?;
     crate::io::write_atomic(&out, c.doc.to_xml().as_bytes(), true)
         .map_err(|e| build(e.to_string()))?;
+    // Conversions of this file by older converter code are stale.
+    let prefix = format!("{stem}-osim-{}-", &hash[..16]);
+    let current = out.file_stem().map(|f| f.to_string_lossy().into_owned());
+    for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let stale = name.starts_with(&prefix)
+            && current
+                .as_deref()
+                .is_some_and(|c| !name.starts_with(&format!("{c}.")));
+        if stale {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
     Ok(out)
 }

@@ -358,10 +358,10 @@ fn compare_runs_on_the_converted_models() {
             }
         }
     }
-    // Every model's joints are scored; Rajagopal's muscles carry MyoSuite's names, so its EMG
-    // channels are too (the 5 with Schwartz EMG).
-    assert!(scored.iter().all(|&n| n >= 3), "{scored:?}");
-    assert!(scored[4] >= 8 && scored[5] >= 8, "{scored:?}");
+    // Every model's joints and the 5 channels with Schwartz EMG are scored: Rajagopal's muscles
+    // carry MyoSuite's names, and the gait2392 family's lumped ones (gastroc_r, vasti_r,
+    // hamstrings_r) stand for the MyoSuite muscles the maps name.
+    assert!(scored.iter().all(|&n| n >= 8), "{scored:?}");
 }
 
 #[test]
@@ -618,5 +618,46 @@ fn tuning_wrap_sides_against_opensim_brings_rajagopal_closer() {
         "{} vs {}",
         total(&tuned),
         total(&base)
+    );
+}
+
+#[test]
+fn a_gait2392_knee_walks_and_scores_in_its_own_sign() {
+    // gait10dof18musc counts knee flexion negative (range -120..10 deg); Rajagopal2016 and the
+    // MyoSuite models positive. The data-set walk, posed on MM240-3D, must bend the gait2392
+    // knee negative in swing (about 60 deg of flexion at normal speed), not pin it at its
+    // extension limit.
+    use musclebench::retarget::{self, convention, fit};
+    let load = |m: &str| {
+        musclebench::sim::Model::from_file(musclebench::models::resolve(m).unwrap()).unwrap()
+    };
+    let g = load(
+        shared("opensim-models/Gait10dof18musc/gait10dof18musc.osim")
+            .to_str()
+            .unwrap(),
+    );
+    let r = load(
+        shared("opensim-models/Rajagopal/Rajagopal2016.osim")
+            .to_str()
+            .unwrap(),
+    );
+    let source = load("mm240-3d");
+    let knee = |m: &musclebench::sim::Model| m.index().joint("knee_angle_r").unwrap();
+    assert_eq!(convention::flexion_sign(&g, knee(&g)), -1.0);
+    assert_eq!(convention::flexion_sign(&r, knee(&r)), 1.0);
+    assert_eq!(convention::flexion_sign(&source, knee(&source)), 1.0);
+    let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    let weights = fit::read_match(fit::DEFAULT_MATCH, "default").unwrap();
+    let walk = retarget::walk_reference(&source, &g, &bin, 1, 100, &weights).unwrap();
+    let adr = g.index().joints[knee(&g)].qpos_adr;
+    let most_flexed = walk
+        .qpos
+        .iter()
+        .map(|q| q[adr])
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        most_flexed < -50f64.to_radians(),
+        "{} deg",
+        most_flexed.to_degrees()
     );
 }

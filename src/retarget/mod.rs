@@ -13,6 +13,7 @@
 
 mod analysis;
 pub mod clips;
+pub mod convention;
 pub mod fit;
 pub mod ground;
 pub mod npz;
@@ -277,13 +278,19 @@ pub(crate) fn prepare_fit(
         .map(|j| j.name.clone())
         .collect();
     let shared = fitter.with_coordinates(&shared, fit::COORDINATE_WEIGHT);
-    let adr: Vec<usize> = shared
+    // (qpos address in the source, sign from the source's convention to the target's)
+    let adr: Vec<(usize, f64)> = shared
         .iter()
-        .map(|n| source.index().joints[source.index().joint(n).expect("shared")].qpos_adr)
+        .map(|n| {
+            let s = source.index().joint(n).expect("shared");
+            let t = target.index().joint(n).expect("shared");
+            let sign = convention::flexion_sign(source, s) * convention::flexion_sign(target, t);
+            (source.index().joints[s].qpos_adr, sign)
+        })
         .collect();
     let coords = poses
         .iter()
-        .map(|q| adr.iter().map(|&a| q[a]).collect())
+        .map(|q| adr.iter().map(|&(a, sign)| sign * q[a]).collect())
         .collect();
     Ok((fitter, names, targets, coords))
 }

@@ -44,6 +44,9 @@ pub struct JointInfo {
     pub body: usize,
     /// Limits in rad (hinge, ball) or m (slide); `None` when unlimited.
     pub range: Option<[f64; 2]>,
+    /// The MJCF `range` even when the joint is not limited (a converted OpenSim coordinate
+    /// keeps its range there when `clamped` is false); [0, 0] when none is given.
+    pub nominal_range: [f64; 2],
 }
 
 /// An actuator; muscles are MuJoCo actuators with muscle dynamics, gain and bias on a tendon.
@@ -127,6 +130,7 @@ impl Index {
                     dof_adr: m.jnt_dofadr()[j] as usize,
                     body: m.jnt_bodyid()[j] as usize,
                     range: m.jnt_limited()[j].then(|| m.jnt_range()[j]),
+                    nominal_range: m.jnt_range()[j],
                 }
             })
             .collect();

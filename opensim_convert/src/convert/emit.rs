@@ -153,8 +153,10 @@ impl Emit<'_> {
             );
             if let Drive::Primary(c) = &m.drive {
                 let c = self.coords[c.as_str()];
-                if c.clamped {
-                    let _ = write!(attrs, " range=\"{}\"", nums(&c.range));
+                // An unclamped coordinate keeps its range as information only.
+                let _ = write!(attrs, " range=\"{}\"", nums(&c.range));
+                if !c.clamped {
+                    attrs.push_str(" limited=\"false\"");
                 }
             }
             let _ = writeln!(out, "{pad}  <joint {attrs}/>");
