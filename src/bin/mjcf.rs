@@ -56,32 +56,7 @@ enum Command {
     },
     /// Convert an OpenSim model (.osim, OpenSim 3 or 4 format) to MJCF, with its muscle
     /// parameters in NAME.muscles.json; with --report, validate it against OpenSim 4.6.
-    FromOsim {
-        osim: PathBuf,
-        /// Output MJCF file.
-        #[arg(long)]
-        out: PathBuf,
-        /// Folder for the report: conversion.md, validation.csv, validation.svg/.png.
-        #[arg(long)]
-        report: Option<PathBuf>,
-        /// OpenSim's sweep (opensim_convert/peer/opensim_paths.py's CSV) to validate against,
-        /// instead of running OpenSim.
-        #[arg(long)]
-        reference: Option<PathBuf>,
-        /// The Python that has OpenSim (`python3 -m pip install opensim==4.6`).
-        #[arg(long, default_value = "python3")]
-        python: String,
-        /// Points per coordinate in the validation sweep.
-        #[arg(long, default_value_t = 21)]
-        points: usize,
-        /// Enforce OpenSim's wrap quadrants (MuJoCo side sites) where that brings the muscles
-        /// closer to OpenSim's sweep, wrap by wrap (needs --report).
-        #[arg(long)]
-        tune_wraps: bool,
-        /// Replace outputs that exist.
-        #[arg(long)]
-        force: bool,
-    },
+    FromOsim(mjcf::from_osim::Job),
     /// Build a derived model from a recipe (mm240-3d, mm240-2d, or a recipe .toml).
     Build {
         recipe: String,
@@ -247,26 +222,7 @@ fn run(args: Cli) -> Result<()> {
             println!("wrote {}", path.display());
             Ok(())
         }
-        Command::FromOsim {
-            osim,
-            out,
-            report,
-            reference,
-            python,
-            points,
-            tune_wraps,
-            force,
-        } => {
-            let job = mjcf::from_osim::Job {
-                osim,
-                out,
-                report,
-                reference,
-                python,
-                points,
-                tune_wraps,
-                force,
-            };
+        Command::FromOsim(job) => {
             let outcome = mjcf::from_osim::execute(&job)?;
             let c = &outcome.converted;
             println!(

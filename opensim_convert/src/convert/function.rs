@@ -254,15 +254,25 @@ fn solve5(mut a: [[f64; 5]; 5], mut b: [f64; 5]) -> [f64; 5] {
 }
 
 impl Spline {
+    /// Two knots: the straight line through them (both spline kinds).
+    fn line(x: Vec<f64>, y: Vec<f64>) -> Spline {
+        let slope = (y[1] - y[0]) / (x[1] - x[0]);
+        Spline {
+            b: vec![slope; 2],
+            c: vec![0.0; 2],
+            d: vec![0.0; 2],
+            x,
+            y,
+        }
+    }
+
     /// OpenSim's `SimmSpline` coefficients (Forsythe, Malcolm & Moler end conditions).
     pub fn simm(x: Vec<f64>, y: Vec<f64>) -> Spline {
+        if x.len() < 3 {
+            return Self::line(x, y);
+        }
         let n = x.len();
         let (mut b, mut c, mut d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        if n < 3 {
-            b[0] = (y[1] - y[0]) / (x[1] - x[0]);
-            b[1] = b[0];
-            return Spline { x, y, b, c, d };
-        }
         let nm1 = n - 1;
         d[0] = x[1] - x[0];
         c[1] = (y[1] - y[0]) / d[0];
@@ -287,13 +297,11 @@ impl Spline {
 
     /// OpenSim's `NaturalCubicSpline` (zero second derivative at both ends).
     pub fn natural(x: Vec<f64>, y: Vec<f64>) -> Spline {
+        if x.len() < 3 {
+            return Self::line(x, y);
+        }
         let n = x.len();
         let (mut b, mut c, mut d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        if n < 3 {
-            b[0] = (y[1] - y[0]) / (x[1] - x[0]);
-            b[1] = b[0];
-            return Spline { x, y, b, c, d };
-        }
         // Second derivatives m_i of the natural spline by the tridiagonal system.
         let h: Vec<f64> = x.windows(2).map(|w| w[1] - w[0]).collect();
         let mut diag = vec![1.0; n];

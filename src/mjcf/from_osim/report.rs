@@ -125,20 +125,33 @@ pub fn report_svg(errors: &[PathError]) -> String {
     s
 }
 
-/// What `mjcf from-osim` is asked to do.
+/// What `mjcf from-osim` is asked to do (also its command-line arguments).
+#[derive(Debug, Clone, clap::Args)]
 pub struct Job {
+    /// The OpenSim model (.osim, OpenSim 3 or 4 format).
     pub osim: PathBuf,
     /// The MJCF to write; the muscle sidecar goes next to it (`NAME.muscles.json`).
+    #[arg(long)]
     pub out: PathBuf,
-    /// Folder for the report (conversion.md, validation.csv, validation.svg, validation.png).
+    /// Folder for the report: conversion.md, validation.csv, validation.svg/.png.
+    #[arg(long)]
     pub report: Option<PathBuf>,
-    /// OpenSim's sweep to validate against; without it OpenSim is run through `python`.
+    /// OpenSim's sweep (opensim_convert/peer/opensim_paths.py's CSV) to validate against,
+    /// instead of running OpenSim.
+    #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// The Python that has OpenSim (`python3 -m pip install opensim==4.6`).
+    #[arg(long, default_value = "python3")]
     pub python: String,
+    /// Points per coordinate in the validation sweep.
+    #[arg(long, default_value_t = 21)]
     pub points: usize,
-    /// Enforce OpenSim's wrap quadrants where that matches OpenSim better ([`tune_wraps`];
-    /// needs the report's sweep).
+    /// Enforce OpenSim's wrap quadrants (MuJoCo side sites) where that brings the muscles
+    /// closer to OpenSim's sweep, wrap by wrap (see `tune_wraps`; needs --report).
+    #[arg(long)]
     pub tune_wraps: bool,
+    /// Replace outputs that exist.
+    #[arg(long)]
     pub force: bool,
 }
 
