@@ -64,6 +64,9 @@ pub fn resolve(name_or_path: &str) -> Result<PathBuf, ModelError> {
 /// An OpenSim model converted to MJCF, cached under its content's and the converter's hashes (with its
 /// `.muscles.json` sidecar next to it).
 pub fn converted(osim: &Path) -> Result<PathBuf, ModelError> {
+    // One conversion at a time in a process (threads share the temporary file names).
+    static CONVERTING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = CONVERTING.lock().unwrap_or_else(|e| e.into_inner());
     let build = |e: String| ModelError::Build(osim.display().to_string(), e);
     let hash = crate::provision::sha256_file(osim).map_err(|e| build(e.to_string()))?;
     let stem = osim.file_stem().and_then(|s| s.to_str()).unwrap_or("model");

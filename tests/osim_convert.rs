@@ -519,7 +519,10 @@ fn synthetic_joints_osim() -> String {
     format!(
         "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"40000\"><Model name=\"synthetic_joints\">\
          <gravity>0 -9.80665 0</gravity><Ground name=\"ground\"/><BodySet><objects>{bodies}</objects></BodySet>\
-         <JointSet><objects>{joints}</objects></JointSet></Model></OpenSimDocument>\n"
+         <JointSet><objects>{joints}</objects></JointSet>\
+         <MarkerSet><objects><Marker name=\"on_ground\"><socket_parent_frame>/ground</socket_parent_frame><location>0.1 0.2 0.3</location></Marker>\
+         <Marker name=\"on_b3\"><socket_parent_frame>/bodyset/b3</socket_parent_frame><location>0.05 -0.1 0.02</location></Marker></objects></MarkerSet>\
+         </Model></OpenSimDocument>\n"
     )
 }
 
@@ -576,6 +579,26 @@ fn every_standard_joint_type_places_bodies_as_opensims_transform_does() {
             let dot: f64 = (0..4).map(|k| qw[k] * gq[k]).sum();
             assert!(dot.abs() > 1.0 - 1e-12, "{}: {gq:?} vs {qw:?}", info.name);
         }
+    }
+    // Markers: one fixed to the ground, in OpenSim's Y-up frame (so at (x, -z, y) in MuJoCo's
+    // Z-up world), one riding on b3.
+    let site = |name: &str| model.index().site(name).unwrap();
+    let g = d.site_pos(site("on_ground"));
+    for (k, want) in [0.1, -0.3, 0.2].iter().enumerate() {
+        assert!((g[k] - want).abs() < 1e-12, "{g:?}");
+    }
+    let b3 = kinematics::body_poses(&osim, &Default::default())["b3"];
+    let mut qpos = vec![0.0; model.nq()];
+    for m in mj.iter().flatten() {
+        let j = model.index().joint(&m.name).unwrap();
+        qpos[model.index().joints[j].qpos_adr] =
+            kinematics::drive_value(&m.drive, &Default::default());
+    }
+    d.set_pose(&qpos).unwrap();
+    let want = frame::mat_vec(&up, b3.apply([0.05, -0.1, 0.02]));
+    let got = d.site_pos(site("on_b3"));
+    for k in 0..3 {
+        assert!((got[k] - want[k]).abs() < 1e-12, "{got:?} vs {want:?}");
     }
     // Hand check: the slider moves b2 along its parent frame's x axis by s.
     let at = |s: f64| {

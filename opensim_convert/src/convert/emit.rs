@@ -186,11 +186,19 @@ impl Emit<'_> {
         let Some(e) = self.extras.get(body) else {
             return;
         };
+        // The ground's own contents are in OpenSim's Y-up frame (its wrap and contact geoms
+        // were turned when they were made).
+        let up = (body == self.model.bodies[0].name).then(y_up_to_z_up);
+        let place = |p: Vec3| up.map_or(p, |u| u.apply(p));
         for g in &e.geoms {
             let _ = writeln!(out, "{pad}{g}");
         }
         for (name, pos) in &e.sites {
-            let _ = writeln!(out, "{pad}<site name=\"{name}\" pos=\"{}\"/>", nums(pos));
+            let _ = writeln!(
+                out,
+                "{pad}<site name=\"{name}\" pos=\"{}\"/>",
+                nums(&place(*pos))
+            );
         }
         for (name, range, default) in &e.coordinates {
             let _ = writeln!(out, "{pad}<body name=\"{name}_coordinate\">");
@@ -212,7 +220,7 @@ impl Emit<'_> {
             let _ = writeln!(
                 out,
                 "{pad}<body name=\"{name}\" pos=\"{}\">",
-                nums(constant)
+                nums(&place(*constant))
             );
             let _ = writeln!(
                 out,
@@ -221,6 +229,7 @@ impl Emit<'_> {
             for (axis, joint, value) in slides {
                 let mut a = [0.0; 3];
                 a[*axis] = 1.0;
+                let a = up.map_or(a, |u| frame::mat_vec(&u.rot, a));
                 let _ = writeln!(
                     out,
                     "{pad}  <joint name=\"{joint}\" type=\"slide\" axis=\"{}\"/>",
