@@ -124,3 +124,17 @@ pub fn worst_refit(
     }
     worst
 }
+
+/// A file of the shared data sets (../shared/data, as CI has it beside the checkout).
+pub fn shared_data(rel: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(rel)
+}
+
+/// A file of OpenSim 4.6's own numbers committed for the converter's tests.
+pub fn opensim_reference(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/opensim-4.6")
+        .join(name)
+}
