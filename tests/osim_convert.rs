@@ -90,7 +90,11 @@ fn gait10dof18musc_paths_match_opensim() {
                     .any(|n| n.contains("conditional point") && n.contains(&format!("{side}`"))),
                 "{m}"
             );
-        } else if !(m.starts_with("rect_fem") || m.starts_with("vasti")) {
+        } else if m.starts_with("rect_fem") || m.starts_with("vasti") {
+            // Moving points as quartics and a deep-flexion conditional point as a wrap
+            // cylinder: the length within target.
+            assert!(*l < 1e-3, "{m}: {l} m");
+        } else {
             assert!(*l < 1e-3 && *r < 2e-3, "{m}: {l} m, {r} m");
         }
     }

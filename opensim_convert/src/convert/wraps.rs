@@ -9,7 +9,8 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use super::emit::{BodyExtras, num, nums, pose_attrs, y_up_to_z_up};
 use super::frame::{self, Transform, Vec3};
-use super::model::{MusclePath, OsimModel, WrapObject, WrapShape};
+use super::kinematics::{Drive, MjJoint};
+use super::model::{MusclePath, OsimModel, PathPoint, WrapObject, WrapShape};
 
 /// Wrap geom name, wrap object and side site (if its quadrant is enforced), by OpenSim wrap
 /// name.
@@ -237,4 +238,58 @@ fn clearance(x: &Transform, shape: &WrapShape, a: Vec3, b: Vec3) -> f64 {
     };
     let closest = frame::add(pa, frame::scale(d, t));
     frame::norm(closest) / radius.max(1e-9) - 1.0
+}
+
+/// A wrap cylinder standing for conditional point `p` (see `convert`): about the axis of
+/// `coordinate`'s hinge, through the point, in the point's body. Returns the geom's name, or
+/// none when the coordinate has no hinge of its own.
+pub(super) fn conditional_cylinder(
+    model: &OsimModel,
+    mj: &[Vec<MjJoint>],
+    poses: &BTreeMap<String, Transform>,
+    p: &PathPoint,
+    coordinate: &str,
+    extras: &mut BTreeMap<String, BodyExtras>,
+) -> Option<String> {
+    let (joint, hinge) = model.joints.iter().zip(mj).find_map(|(j, ms)| {
+        ms.iter()
+            .find(|m| !m.slide && matches!(&m.drive, Drive::Primary(c) if c == coordinate))
+            .map(|m| (j, m))
+    })?;
+    let child = poses.get(&joint.child)?;
+    let body = poses.get(&p.body)?;
+    let to_body = body.inverse();
+    let axis = frame::mat_vec(&to_body.rot, frame::mat_vec(&child.rot, hinge.axis));
+    let anchor = to_body.apply(child.apply(hinge.pos));
+    let along = frame::dot(frame::sub(p.location, anchor), axis);
+    let centre = frame::add(anchor, frame::scale(axis, along));
+    let radius = frame::norm(frame::sub(p.location, centre));
+    if radius < 1e-4 {
+        return None;
+    }
+    // The cylinder's z along the joint axis.
+    let z = [0.0, 0.0, 1.0];
+    let c = frame::cross(z, axis);
+    let rot = if frame::norm(c) < 1e-12 {
+        if axis[2] > 0.0 {
+            frame::IDENTITY
+        } else {
+            frame::axis_angle([1.0, 0.0, 0.0], std::f64::consts::PI)
+        }
+    } else {
+        frame::axis_angle(c, frame::dot(z, axis).clamp(-1.0, 1.0).acos())
+    };
+    let name = format!("{}-cylinder", p.name);
+    let x = Transform { rot, pos: centre };
+    let x = if p.body == model.bodies[0].name {
+        y_up_to_z_up().then(&x)
+    } else {
+        x
+    };
+    extras.entry(p.body.clone()).or_default().geoms.push(format!(
+        "<geom name=\"{name}\" type=\"cylinder\" size=\"{} 0.05\"{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".9 .6 .4 .3\"/>",
+        num(radius),
+        pose_attrs(&x)
+    ));
+    Some(name)
 }

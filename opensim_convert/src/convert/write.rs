@@ -7,7 +7,8 @@
 //!   component become joint equalities whose quartic is fitted to the OpenSim function
 //!   (MuJoCo's `polycoef` takes degree 4 at most), with the fit's largest error reported;
 //! - muscle paths become spatial tendons through sites; a conditional point is kept when
-//!   it is active at the default pose (MuJoCo paths cannot switch); a moving
+//!   it is active at the default pose (MuJoCo paths cannot switch), otherwise it becomes a wrap
+//!   cylinder about its coordinate's hinge axis through the point; a moving
 //!   point rides on a massless-in-effect body with coupled slides;
 //! - wrap cylinders and spheres become wrapping geoms (MuJoCo cylinders are infinite), placed
 //!   on the path segment that passes closest to them at the default pose (OpenSim's quadrant is
@@ -281,6 +282,8 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
         let m = &mp.muscle;
         // (site name, world position at default pose, 1-based index in the OpenSim path)
         let mut sites: Vec<(String, Vec3, usize)> = Vec::new();
+        // Conditional points left out: (where in `sites` they would be, point, coordinate).
+        let mut dropped = Vec::new();
         for (k, p) in mp.points.iter().enumerate() {
             if !body_exists(&p.body) {
                 return Err(err(
@@ -312,6 +315,7 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                         if keep { "active" } else { "inactive" },
                     ));
                     if !keep {
+                        dropped.push((sites.len(), p, coordinate.as_str()));
                         continue;
                     }
                 }
@@ -367,7 +371,32 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                 .push((name.clone(), p.location));
             sites.push((name, world(&p.body, p.location), k + 1));
         }
-        let on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut notes);
+        let mut on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut notes);
+        // A dropped conditional point becomes a wrap cylinder about its coordinate's joint
+        // axis through the point: the path then bends over it when the joint flexes far
+        // enough for the straight path to cut inside it, as the point switched on in OpenSim.
+        for &(at, p, coordinate) in &dropped {
+            let Some(seg) = at.checked_sub(1).filter(|&s| s + 1 < sites.len()) else {
+                continue;
+            };
+            if on_segment.contains_key(&seg) {
+                notes.push(format!(
+                    "conditional point `{}` of `{}`: its segment already has a wrap; no cylinder for it",
+                    p.name, mp.muscle.name
+                ));
+                continue;
+            }
+            let Some(geom) =
+                wraps::conditional_cylinder(model, &mj, &poses, p, coordinate, &mut extras)
+            else {
+                continue;
+            };
+            notes.push(format!(
+                "conditional point `{}` of `{}` is a wrap cylinder `{geom}` about {coordinate}'s axis through it",
+                p.name, mp.muscle.name
+            ));
+            on_segment.insert(seg, format!("<geom geom=\"{geom}\"/>"));
+        }
         let tendon = format!("{}_tendon", m.name);
         let _ = writeln!(tendons_xml, "    <spatial name=\"{tendon}\">");
         for (s, (site, _, _)) in sites.iter().enumerate() {
