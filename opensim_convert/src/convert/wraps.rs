@@ -240,6 +240,26 @@ fn clearance(x: &Transform, shape: &WrapShape, a: Vec3, b: Vec3) -> f64 {
     frame::norm(closest) / radius.max(1e-9) - 1.0
 }
 
+/// The axis (a point on it, unit direction) of `coordinate`'s own hinge in the ground frame at
+/// the default pose.
+pub(super) fn hinge_axis_world(
+    model: &OsimModel,
+    mj: &[Vec<MjJoint>],
+    poses: &BTreeMap<String, Transform>,
+    coordinate: &str,
+) -> Option<(Vec3, Vec3)> {
+    let (joint, hinge) = model.joints.iter().zip(mj).find_map(|(j, ms)| {
+        ms.iter()
+            .find(|m| !m.slide && matches!(&m.drive, Drive::Primary(c) if c == coordinate))
+            .map(|m| (j, m))
+    })?;
+    let child = poses.get(&joint.child)?;
+    Some((
+        child.apply(hinge.pos),
+        frame::mat_vec(&child.rot, hinge.axis),
+    ))
+}
+
 /// A wrap cylinder standing for conditional point `p` (see `convert`): about the axis of
 /// `coordinate`'s hinge, through the point, in the point's body. Returns the geom's name, or
 /// none when the coordinate has no hinge of its own.
@@ -251,16 +271,10 @@ pub(super) fn conditional_cylinder(
     coordinate: &str,
     extras: &mut BTreeMap<String, BodyExtras>,
 ) -> Option<String> {
-    let (joint, hinge) = model.joints.iter().zip(mj).find_map(|(j, ms)| {
-        ms.iter()
-            .find(|m| !m.slide && matches!(&m.drive, Drive::Primary(c) if c == coordinate))
-            .map(|m| (j, m))
-    })?;
-    let child = poses.get(&joint.child)?;
-    let body = poses.get(&p.body)?;
-    let to_body = body.inverse();
-    let axis = frame::mat_vec(&to_body.rot, frame::mat_vec(&child.rot, hinge.axis));
-    let anchor = to_body.apply(child.apply(hinge.pos));
+    let (anchor_w, axis_w) = hinge_axis_world(model, mj, poses, coordinate)?;
+    let to_body = poses.get(&p.body)?.inverse();
+    let axis = frame::mat_vec(&to_body.rot, axis_w);
+    let anchor = to_body.apply(anchor_w);
     let along = frame::dot(frame::sub(p.location, anchor), axis);
     let centre = frame::add(anchor, frame::scale(axis, along));
     let radius = frame::norm(frame::sub(p.location, centre));

@@ -7,8 +7,8 @@
 //!   component become joint equalities whose quartic is fitted to the OpenSim function
 //!   (MuJoCo's `polycoef` takes degree 4 at most), with the fit's largest error reported;
 //! - muscle paths become spatial tendons through sites; a conditional point is kept when
-//!   it is active at the default pose (MuJoCo paths cannot switch), otherwise it becomes a wrap
-//!   cylinder about its coordinate's hinge axis through the point; a moving
+//!   it is active at the default pose and no wrap cylinder can stand in for it (MuJoCo paths
+//!   cannot switch; the cylinder is about its coordinate's hinge axis through the point); a moving
 //!   point rides on a massless-in-effect body with coupled slides;
 //! - wrap cylinders and spheres become wrapping geoms (MuJoCo cylinders are infinite), placed
 //!   on the path segment that passes closest to them at the default pose (OpenSim's quadrant is
@@ -284,6 +284,36 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
         let mut sites: Vec<(String, Vec3, usize)> = Vec::new();
         // Conditional points left out: (where in `sites` they would be, point, coordinate).
         let mut dropped = Vec::new();
+        // Where a conditional point's neighbours lie outside the cylinder about its
+        // coordinate's hinge through it, the cylinder stands in for the point (MuJoCo wraps
+        // only between sites outside the surface).
+        let cylinder_ok: Vec<bool> = (0..mp.points.len())
+            .map(|k| {
+                let PointKind::Conditional { coordinate, .. } = &mp.points[k].kind else {
+                    return false;
+                };
+                let Some((anchor, axis)) = wraps::hinge_axis_world(model, &mj, &poses, coordinate)
+                else {
+                    return false;
+                };
+                let off_axis = |q: &super::model::PathPoint| {
+                    let at = match &q.kind {
+                        PointKind::Moving(parts) => parts.clone().map(|(c, f)| {
+                            f.value(c.and_then(|c| q0.get(&c).copied()).unwrap_or(0.0))
+                        }),
+                        _ => q.location,
+                    };
+                    let d = frame::sub(world(&q.body, at), anchor);
+                    frame::norm(frame::sub(d, frame::scale(axis, frame::dot(d, axis))))
+                };
+                let r = off_axis(&mp.points[k]);
+                let outside = |j: Option<usize>| {
+                    j.and_then(|j| mp.points.get(j))
+                        .is_some_and(|q| off_axis(q) > 1.05 * r)
+                };
+                outside(k.checked_sub(1)) && outside(Some(k + 1))
+            })
+            .collect();
         for (k, p) in mp.points.iter().enumerate() {
             if !body_exists(&p.body) {
                 return Err(err(
@@ -302,20 +332,30 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
             match &p.kind {
                 PointKind::Fixed => {}
                 PointKind::Conditional { coordinate, range } => {
-                    // Kept when active at the default pose, where gait spends most time.
+                    // A wrap cylinder where one can stand in for the point; otherwise the point
+                    // is kept when active at the default pose, where gait spends most time.
                     let x = q0.get(coordinate).copied().unwrap_or(0.0);
-                    let keep = range[0] <= x && x <= range[1];
+                    let active = range[0] <= x && x <= range[1];
+                    let what = if cylinder_ok[k] {
+                        "a wrap cylinder about the coordinate's hinge axis through it"
+                    } else if active {
+                        "always on (a neighbour lies inside a cylinder through it)"
+                    } else {
+                        "dropped (a neighbour lies inside a cylinder through it)"
+                    };
                     notes.push(format!(
-                        "conditional point `{}` of `{}` (active for {coordinate} in [{:.3}, {:.3}]) is {} (it is {} at the default {x})",
+                        "conditional point `{}` of `{}` (active for {coordinate} in [{:.3}, {:.3}], {} at the default {x}) is {what}",
                         p.name,
                         m.name,
                         range[0],
                         range[1],
-                        if keep { "always on" } else { "dropped" },
-                        if keep { "active" } else { "inactive" },
+                        if active { "active" } else { "inactive" },
                     ));
-                    if !keep {
+                    if cylinder_ok[k] {
                         dropped.push((sites.len(), p, coordinate.as_str()));
+                        continue;
+                    }
+                    if !active {
                         continue;
                     }
                 }
@@ -372,9 +412,9 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
             sites.push((name, world(&p.body, p.location), k + 1));
         }
         let mut on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut notes);
-        // A dropped conditional point becomes a wrap cylinder about its coordinate's joint
-        // axis through the point: the path then bends over it when the joint flexes far
-        // enough for the straight path to cut inside it, as the point switched on in OpenSim.
+        // The cylinders standing for conditional points: the path bends over one when the
+        // joint turns far enough for the straight path to pass inside it, as the point
+        // switches on in OpenSim.
         for &(at, p, coordinate) in &dropped {
             let Some(seg) = at.checked_sub(1).filter(|&s| s + 1 < sites.len()) else {
                 continue;
@@ -391,10 +431,6 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
             else {
                 continue;
             };
-            notes.push(format!(
-                "conditional point `{}` of `{}` is a wrap cylinder `{geom}` about {coordinate}'s axis through it",
-                p.name, mp.muscle.name
-            ));
             on_segment.insert(seg, format!("<geom geom=\"{geom}\"/>"));
         }
         let tendon = format!("{}_tendon", m.name);
