@@ -189,8 +189,10 @@ pub fn max_deviation(f: &dyn Fn(f64) -> f64, p: &[f64; 5], lo: f64, hi: f64) -> 
         .fold(0.0, f64::max)
 }
 
-/// Least-squares quartic through f on 401 Chebyshev points of [lo, hi] (Chebyshev nodes keep
-/// the ends, where joint ranges matter as much as the middle, from ringing).
+/// The quartic closest to f over [lo, hi] in value and slope (Sobolev least squares on 401
+/// evenly spaced points, the slope in units of the driver): a joint equality's slope is what
+/// moment arms and velocities see (docs/opensim.md: gait10dof18musc's vasti moment-arm error
+/// 4.7 -> 3.9 mm RMS against a value-only fit, for 0.1 mm more length error).
 pub fn fit_quartic(f: &dyn Fn(f64) -> f64, lo: f64, hi: f64) -> [f64; 5] {
     let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo).max(1e-12));
     // Normal equations in t = (x - c) / h, which keeps them well conditioned.
@@ -198,13 +200,18 @@ pub fn fit_quartic(f: &dyn Fn(f64) -> f64, lo: f64, hi: f64) -> [f64; 5] {
     let mut r = [0.0; 5];
     let n = 401;
     for i in 0..n {
-        let t = -((i as f64 + 0.5) * std::f64::consts::PI / n as f64).cos();
+        let t = -1.0 + 2.0 * i as f64 / (n - 1) as f64;
         let y = f(c + h * t);
         let pw = [1.0, t, t * t, t * t * t, t * t * t * t];
+        // The slope's residual (per unit of the driver, by central differences), weighted
+        // like the value's: moment arms are length derivatives.
+        let d = 1e-4;
+        let slope = (f(c + h * (t + d)) - f(c + h * (t - d))) / (2.0 * d * h);
+        let dpw = [0.0, 1.0, 2.0 * t, 3.0 * t * t, 4.0 * t * t * t].map(|x| x / h);
         for j in 0..5 {
-            r[j] += pw[j] * y;
+            r[j] += pw[j] * y + dpw[j] * slope;
             for k in 0..5 {
-                a[j][k] += pw[j] * pw[k];
+                a[j][k] += pw[j] * pw[k] + dpw[j] * dpw[k];
             }
         }
     }
