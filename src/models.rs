@@ -18,7 +18,7 @@ pub enum ModelError {
     NotProvisioned(PathBuf),
     #[error("building model {0}: {1}")]
     Build(String, String),
-    #[error("`{0}` is neither a model name ({names}) nor an existing file", names = NAMES.join(", "))]
+    #[error("`{0}` is neither a model name ({names}) nor an existing MJCF or .osim file", names = NAMES.join(", "))]
     Unknown(String),
 }
 
