@@ -258,7 +258,7 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
         extras.entry(parent.clone()).or_default().coordinates.push((
             c.name.clone(),
             c.clamped.then_some(c.range),
-            q0_default(model, &c.name),
+            q0.get(&c.name).copied().unwrap_or(0.0),
         ));
     }
     let mut site_names: BTreeSet<String> = BTreeSet::new();
@@ -590,11 +590,4 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
         default_qpos: qpos,
         tendons,
     })
-}
-
-fn q0_default(model: &OsimModel, coordinate: &str) -> f64 {
-    kinematics::default_coordinates(model)
-        .get(coordinate)
-        .copied()
-        .unwrap_or(0.0)
 }

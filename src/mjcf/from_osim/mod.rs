@@ -64,6 +64,7 @@ pub(super) struct Poser<'a> {
     model: &'a Model,
     data: Data,
     default: Vec<f64>,
+    qvel: Vec<f64>,
 }
 
 impl<'a> Poser<'a> {
@@ -79,6 +80,7 @@ impl<'a> Poser<'a> {
             model,
             data: model.make_data(),
             default,
+            qvel: vec![0.0; model.nv()],
         })
     }
 
@@ -87,8 +89,7 @@ impl<'a> Poser<'a> {
         let mut q = self.default.clone();
         q[self.model.index().joints[joint].qpos_adr] = value;
         self.model.apply_couplings(&mut q);
-        let qvel = vec![0.0; self.model.nv()];
-        self.data.set_kinematics(&q, &qvel)?;
+        self.data.set_kinematics(&q, &self.qvel)?;
         Ok(self.data.tendon_lengths().to_vec())
     }
 }
@@ -111,7 +112,16 @@ pub fn from_osim(path: &Path) -> Result<Converted, MjcfError> {
 
 /// [`from_osim`] with conversion options.
 pub fn from_osim_with(path: &Path, options: &convert::Options) -> Result<Converted, MjcfError> {
-    let osim = convert::read_model(path).map_err(osim_err)?;
+    from_model(convert::read_model(path).map_err(osim_err)?, options)
+}
+
+/// [`from_osim_with`] on a model already read.
+pub(super) fn from_model(
+    osim: OsimModel,
+    options: &convert::Options,
+) -> Result<Converted, MjcfError> {
+    let path = osim.path.clone();
+    let path = path.as_path();
     let conversion = convert::convert_with(&osim, options).map_err(osim_err)?;
     let label = path.display().to_string();
     let root = opensim_convert::xml::parse(&conversion.mjcf, path)?;

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use opensim_convert::convert;
 
-use super::{Converted, Poser, from_osim, from_osim_with, joint_of, osim_err};
+use super::{Converted, Poser, from_model, joint_of, osim_err};
 use crate::io::csv::Table;
 use crate::mjcf::MjcfError;
 
@@ -184,13 +184,20 @@ pub fn tune_wraps(path: &Path, reference: &Path) -> Result<BTreeSet<String>, Mjc
             .map(|(_, l, r)| (l / 1e-3).powi(2) + (r / 2e-3).powi(2))
             .sum()
     };
-    let base = validate(&from_osim(path)?, reference)?;
+    let base = validate(
+        &from_model(osim.clone(), &convert::Options::default())?,
+        reference,
+    )?;
     let mut chosen = BTreeSet::new();
     for (wrap, muscles) in &users {
         let options = convert::Options {
             side_sites: BTreeSet::from([wrap.to_string()]),
         };
-        let e = validate_muscles(&from_osim_with(path, &options)?, reference, Some(muscles))?;
+        let e = validate_muscles(
+            &from_model(osim.clone(), &options)?,
+            reference,
+            Some(muscles),
+        )?;
         if score(&e, muscles) < 0.9 * score(&base, muscles) {
             chosen.insert(wrap.to_string());
         }
