@@ -3,8 +3,8 @@
 use std::sync::Arc;
 
 use mujoco_rs::mujoco_c::{
-    mj_differentiatePos, mj_fwdPosition, mj_fwdVelocity, mj_integratePos, mj_jac, mj_jacSite,
-    mj_rne,
+    mj_comPos, mj_comVel, mj_differentiatePos, mj_integratePos, mj_jac, mj_jacSite, mj_kinematics,
+    mj_passive, mj_rne, mj_tendon, mj_transmission,
 };
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::DMatrix;
@@ -163,6 +163,33 @@ impl Data {
         }
     }
 
+    /// The length Jacobian times `t` (nv x k), dL/dq T (nu x k), from the sparse moments:
+    /// the muscles' rows on a coupling map's independent coordinates.
+    pub fn length_jacobian_times(&self, t: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+        let (nu, k) = (self.model.nu(), t.ncols());
+        if out.shape() != (nu, k) {
+            *out = DMatrix::zeros(nu, k);
+        } else {
+            out.fill(0.0);
+        }
+        let (nnz, adr, col) = (
+            self.raw.moment_rownnz(),
+            self.raw.moment_rowadr(),
+            self.raw.moment_colind(),
+        );
+        let val = self.raw.actuator_moment();
+        for (a, info) in self.model.index().actuators.iter().enumerate() {
+            let row = info.output;
+            let start = adr[row] as usize;
+            for p in start..start + nnz[row] as usize {
+                let dof = col[p] as usize;
+                for c in 0..k {
+                    out[(a, c)] += val[p] * t[(dof, c)];
+                }
+            }
+        }
+    }
+
     /// Moment arms r = -dL/dq (nu x nv), the biomechanics / OpenSim convention: a muscle
     /// tension F >= 0 gives the generalised force r*F.
     pub fn moment_arms(&self, out: &mut DMatrix<f64>) {
@@ -251,7 +278,11 @@ impl Data {
 
     /// Inverse dynamics without constraint forces: M(q) qacc + c(q, qvel) - qfrc_passive, with
     /// joint armature, via `mj_rne`. Contact and equality forces are left out, for solvers
-    /// that model the ground reaction themselves; written into `out` (nv).
+    /// that model the ground reaction themselves; written into `out` (nv). Runs only the
+    /// stages that this and the muscles need (kinematics, com, tendons, transmission; tendon
+    /// and actuator velocities, com velocities, passive forces), not collision, constraints
+    /// or the mass matrix: geom and body poses, Jacobians, actuator lengths, moments and
+    /// velocities are valid afterwards, contacts and `qM` are not.
     pub fn inverse_unconstrained(
         &mut self,
         qpos: &[f64],
@@ -266,8 +297,17 @@ impl Data {
         // SAFETY: model and data belong together; `out` holds nv values, what mj_rne writes.
         unsafe {
             let (m, d) = (self.model.raw().ffi(), self.raw.ffi_mut());
-            mj_fwdPosition(m, d);
-            mj_fwdVelocity(m, d);
+            mj_kinematics(m, d);
+            mj_comPos(m, d);
+            mj_tendon(m, d);
+            mj_transmission(m, d);
+        }
+        self.tendon_and_actuator_velocities();
+        // SAFETY: as above.
+        unsafe {
+            let (m, d) = (self.model.raw().ffi(), self.raw.ffi_mut());
+            mj_comVel(m, d);
+            mj_passive(m, d);
             mj_rne(m, d, 1, out.as_mut_ptr());
         }
         let armature = self.model.raw().dof_armature();
@@ -276,6 +316,47 @@ impl Data {
             out[i] += armature[i] * qacc[i] - passive[i];
         }
         Ok(())
+    }
+
+    /// ten_velocity = J_ten qvel and actuator_velocity = moment qvel, from the sparse
+    /// Jacobians that `mj_tendon` and `mj_transmission` wrote (what `mj_fwdVelocity` does
+    /// first).
+    fn tendon_and_actuator_velocities(&mut self) {
+        let m = self.model.raw().ffi();
+        let ntendon = m.ntendon as usize;
+        // SAFETY: MuJoCo's model arrays of the tendon Jacobian's sparsity, ntendon long.
+        let (nnz, adr, col) = unsafe {
+            (
+                std::slice::from_raw_parts(m.ten_J_rownnz, ntendon),
+                std::slice::from_raw_parts(m.ten_J_rowadr, ntendon),
+                std::slice::from_raw_parts(m.ten_J_colind, m.nJten as usize),
+            )
+        };
+        let sparse =
+            |nnz: &[i32], adr: &[i32], col: &[i32], val: &[f64], qvel: &[f64], out: &mut [f64]| {
+                for r in 0..out.len() {
+                    let start = adr[r] as usize;
+                    out[r] = (start..start + nnz[r] as usize)
+                        .map(|k| val[k] * qvel[col[k] as usize])
+                        .sum();
+                }
+            };
+        let qvel = self.raw.qvel().to_vec();
+        // SAFETY: ten_J holds the values of the sparsity above (nJten).
+        let ten_j = unsafe { std::slice::from_raw_parts(self.raw.ffi().ten_J, m.nJten as usize) };
+        let mut ten_v = vec![0.0; ntendon];
+        sparse(nnz, adr, col, ten_j, &qvel, &mut ten_v);
+        self.raw.ten_velocity_mut().copy_from_slice(&ten_v);
+        let mut act_v = vec![0.0; self.model.nu()];
+        sparse(
+            self.raw.moment_rownnz(),
+            self.raw.moment_rowadr(),
+            self.raw.moment_colind(),
+            self.raw.actuator_moment(),
+            &qvel,
+            &mut act_v,
+        );
+        self.raw.actuator_velocity_mut().copy_from_slice(&act_v);
     }
 
     /// World position and orientation (row-major 3x3) of geom `g`, after kinematics.
@@ -368,5 +449,74 @@ impl Model {
             .par_iter()
             .map_init(|| self.make_data(), |data, item| f(data, item))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mujoco_rs::mujoco_c::{mj_fwdPosition, mj_fwdVelocity};
+
+    /// `inverse_unconstrained` runs a subset of MuJoCo's stages; what it hands on must equal
+    /// libmujoco's full position and velocity stages, on MM240-2D at perturbed states.
+    #[test]
+    fn trimmed_stages_equal_libmujocos_full_pipeline() {
+        let model = Model::from_file(crate::models::resolve("mm240-2d").unwrap()).unwrap();
+        let (nv, nu) = (model.nv(), model.nu());
+        let (mut trimmed, mut full) = (model.make_data(), model.make_data());
+        let mut seed = 7_u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..5 {
+            let q: Vec<f64> = model.qpos0().iter().map(|q0| q0 + 0.3 * next()).collect();
+            let v: Vec<f64> = (0..nv).map(|_| 2.0 * next()).collect();
+            let a: Vec<f64> = (0..nv).map(|_| 10.0 * next()).collect();
+            let mut tau = vec![0.0; nv];
+            trimmed.inverse_unconstrained(&q, &v, &a, &mut tau).unwrap();
+            full.set_state(&q, &v).unwrap();
+            full.raw.qacc_mut().copy_from_slice(&a);
+            let mut want = vec![0.0; nv];
+            // SAFETY: model and data belong together; `want` holds nv values.
+            unsafe {
+                let (m, d) = (model.raw().ffi(), full.raw.ffi_mut());
+                mj_fwdPosition(m, d);
+                mj_fwdVelocity(m, d);
+                mj_rne(m, d, 1, want.as_mut_ptr());
+            }
+            let (arm, passive) = (model.raw().dof_armature(), full.raw.qfrc_passive());
+            for i in 0..nv {
+                want[i] += arm[i] * a[i] - passive[i];
+                assert!(
+                    (tau[i] - want[i]).abs() <= 1e-9 * (1.0 + want[i].abs()),
+                    "dof {i}"
+                );
+            }
+            assert_eq!(trimmed.mtu_lengths(), full.mtu_lengths());
+            assert_eq!(trimmed.tendon_lengths(), full.tendon_lengths());
+            for (x, y) in trimmed.mtu_velocities().iter().zip(full.mtu_velocities()) {
+                assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{x} vs {y}");
+            }
+            for (x, y) in trimmed
+                .tendon_velocities()
+                .iter()
+                .zip(full.tendon_velocities())
+            {
+                assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{x} vs {y}");
+            }
+            let (mut lt, mut lf) = (DMatrix::zeros(0, 0), DMatrix::zeros(0, 0));
+            trimmed.length_jacobian(&mut lt);
+            full.length_jacobian(&mut lf);
+            assert_eq!((lt.nrows(), lt.ncols()), (nu, nv));
+            assert_eq!(lt, lf);
+            let (t_map, mut ltt) = (model.coupling_map(&q).1, DMatrix::zeros(0, 0));
+            trimmed.length_jacobian_times(&t_map, &mut ltt);
+            assert!((&ltt - &lf * &t_map).amax() <= 1e-12 * (1.0 + lf.amax()));
+            assert_eq!(trimmed.raw.geom_xpos(), full.raw.geom_xpos());
+            assert_eq!(trimmed.raw.subtree_com(), full.raw.subtree_com());
+        }
     }
 }

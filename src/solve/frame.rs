@@ -63,9 +63,12 @@ pub(crate) struct Redundancy<'a> {
     pub weight: f64,
     pub dt: f64,
     tau_full: Vec<f64>,
+    /// The length Jacobian on the independent rows (muscles x rows), reused frame to frame.
     lq: DMatrix<f64>,
     jp: Vec<f64>,
     warm: Option<Vec<bool>>,
+    /// The last frame's dual point (one per row), the next frame's start.
+    warm_mu: Option<Vec<f64>>,
     /// The ground reaction is MuJoCo's own (tracking a simulation): inverse dynamics by
     /// `mj_inverse`, whose soft contacts give the reaction that the accelerations imply, and no
     /// contact forces in the QP. Otherwise the QP solves for the feet's reaction.
@@ -304,6 +307,7 @@ impl<'a> Redundancy<'a> {
             lq: DMatrix::zeros(0, 0),
             jp: vec![0.0; 3 * nv],
             warm: None,
+            warm_mu: None,
             simulated_ground: false,
             root: None,
             fallbacks: 0,
@@ -357,12 +361,14 @@ impl<'a> Redundancy<'a> {
         }
         let (_, t) = model.coupling_map(q);
         let rhs = t.transpose() * DVector::from_column_slice(&self.tau_full);
-        d.length_jacobian(&mut self.lq);
-        // Generalised force per unit actuator force, per muscle, on the independent rows.
+        // Generalised force per unit actuator force, per muscle, on the independent rows
+        // (the length Jacobian's rows are actuators).
+        d.length_jacobian_times(&t, &mut self.lq);
+        let lt = &self.lq;
         let gm: Vec<DVector<f64>> = self
             .muscles
             .iter()
-            .map(|&a| t.transpose() * self.lq.row(index.actuators[a].output).transpose())
+            .map(|&a| lt.row(a).transpose())
             .collect();
         let lengths: Vec<(f64, f64)> = self
             .muscles
@@ -484,8 +490,15 @@ impl<'a> Redundancy<'a> {
                 lower: lower.clone(),
                 upper: upper.clone(),
             };
-            let warm_n: Option<Vec<bool>> = self.warm.as_ref().filter(|w| w.len() == n).cloned();
-            let s = qp.solve(warm_n.as_deref());
+            let (mut s, mu) = qp.solve_dual(self.warm_mu.as_deref(), 60);
+            if s.converged {
+                self.warm_mu = Some(mu);
+            } else {
+                let warm_n: Option<Vec<bool>> =
+                    self.warm.as_ref().filter(|w| w.len() == n).cloned();
+                s = qp.solve(warm_n.as_deref());
+                self.warm_mu = None;
+            }
             around = s.x.rows(0, nm).iter().copied().collect();
             solution = Some(s);
         }

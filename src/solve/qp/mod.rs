@@ -3,8 +3,20 @@
 //!   minimise  sum_i d_i (x_i - xbar_i)^2 + sum_j w_j (B x - c)_j^2   subject to  l <= x <= u,
 //!
 //! with few rows (the model's independent DoFs) and many columns (muscles, contact forces).
-//! A primal active-set method; each solve on the free set uses the Woodbury identity, so it
-//! costs O(k^2 n) for k rows and n columns instead of O(n^3).
+//!
+//! Two solvers. [`BoxQp::solve_dual`], the one the pipelines use, works on the k-dimensional
+//! dual: with mu = W (B x - c), the minimiser over the box for a given mu is separable,
+//! x_i(mu) = clamp(xbar_i - (B' mu)_i / d_i, l_i, u_i), and the dual function is concave,
+//! piecewise quadratic and continuously differentiable, with gradient B x(mu) - c - W^-1 mu.
+//! Semismooth Newton with a backtracking line search (Hintermueller, Ito & Kunisch 2002)
+//! changes any number of bounds per step, ends exactly once a full step keeps the free set,
+//! and a previous frame's mu is a close start: a few O(k^2 n) steps a frame. Every x(mu) lies
+//! in the box with the right-signed multipliers at its bounds, so the only optimality error is
+//! the dual gradient. [`BoxQp::solve`] is the textbook primal active-set method (one bound
+//! change per step), the fallback should Newton not converge; its free-set solves use the
+//! Woodbury identity, O(k^2 n) instead of O(n^3).
+
+mod dual;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -235,7 +247,10 @@ mod tests {
         let want = h.cholesky().unwrap().solve(&rhs);
         let got = q.solve(None);
         assert!(got.converged);
-        assert!((got.x - want).norm() < 1e-12);
+        assert!((got.x - &want).norm() < 1e-12);
+        let (dual, _) = q.solve_dual(None, 50);
+        assert!(dual.converged);
+        assert!((dual.x - &want).norm() < 1e-12);
     }
 
     #[test]
@@ -250,8 +265,11 @@ mod tests {
             lower: DVector::zeros(4),
             upper: DVector::from_element(4, 1.0),
         };
+        let (dual, _) = q.solve_dual(None, 50);
+        assert!(dual.converged);
         let s = q.solve(None);
         assert!(s.converged);
+        assert!((&dual.x - &s.x).amax() < 1e-9, "{} vs {}", dual.x, s.x);
         let f0 = dense_objective(&q, &s.x);
         for i in 0..4 {
             for delta in [-1e-4, 1e-4] {
@@ -264,5 +282,114 @@ mod tests {
             }
         }
         assert!(s.x.iter().any(|&v| v == 1.0), "{}", s.x);
+    }
+
+    /// A synthetic problem shaped like a frame's: k rows, n columns, activations in [0, 1]
+    /// (some tightly bounded, as activation dynamics bound them), three ground-reaction-like
+    /// columns (two free in sign, one non-negative, weakly regularised), row weights `w`.
+    fn synthetic_frame(seed: u64, k: usize, n: usize, w: f64) -> BoxQp {
+        let mut state = seed;
+        let mut next = move || {
+            // SplitMix64: a fixed, dependency-free stream.
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let b = DMatrix::from_fn(k, n, |_, j| {
+            let scale = if j >= n - 3 { 2.0 } else { 1.0 };
+            scale * (next() - 0.5) * if next() < 0.4 { 0.0 } else { 1.0 }
+        });
+        let c = DVector::from_fn(k, |_, _| 20.0 * (next() - 0.5));
+        let mut lower = DVector::zeros(n);
+        let mut upper = DVector::from_element(n, 1.0);
+        let mut d = DVector::from_element(n, 2.0);
+        let mut xbar = DVector::zeros(n);
+        for i in 0..n - 3 {
+            if next() < 0.3 {
+                let a = next();
+                lower[i] = (a - 0.05).max(0.0);
+                upper[i] = (a + 0.05).min(1.0);
+            }
+            xbar[i] = 0.5 * next();
+        }
+        for i in n - 3..n {
+            lower[i] = if i == n - 1 { 0.0 } else { f64::NEG_INFINITY };
+            upper[i] = f64::INFINITY;
+            d[i] = 5e-4;
+        }
+        BoxQp {
+            b,
+            c,
+            w: DVector::from_element(k, w),
+            d,
+            xbar,
+            lower,
+            upper,
+        }
+    }
+
+    /// Largest violation of the KKT conditions, from the primal gradient
+    /// 2 D (x - xbar) + 2 B' W (B x - c): zero where free, >= 0 at a lower bound, <= 0 at an
+    /// upper one; relative to the gradient's terms.
+    fn kkt_violation(q: &BoxQp, x: &DVector<f64>) -> f64 {
+        let r = (&q.b * x - &q.c).component_mul(&q.w);
+        let bt_r = q.b.transpose() * &r;
+        (0..x.len())
+            .map(|i| {
+                let g = q.d[i] * (x[i] - q.xbar[i]) + bt_r[i];
+                let scale = 1.0 + (q.d[i] * (x[i] - q.xbar[i])).abs() + bt_r[i].abs();
+                let bad = if x[i] <= q.lower[i] {
+                    (-g).max(0.0)
+                } else if x[i] >= q.upper[i] {
+                    g.max(0.0)
+                } else {
+                    g.abs()
+                };
+                bad / scale
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn dual_newton_meets_kkt_and_matches_the_active_set_method_on_synthetic_frames() {
+        for (seed, w) in [(1, 1e3), (2, 1e3), (3, 1e6), (4, 1e10), (5, 10.0), (6, 1e3)] {
+            let q = synthetic_frame(seed, 10, 120, w);
+            let (dual, mu) = q.solve_dual(None, 100);
+            assert!(
+                dual.converged,
+                "seed {seed}: {} iterations",
+                dual.iterations
+            );
+            // Rounding grows with the row weight (the Hessian's condition number does).
+            let tol = 1e-9 * (w / 1e3).max(1.0);
+            let violation = kkt_violation(&q, &dual.x);
+            assert!(
+                violation < tol,
+                "seed {seed}: KKT violated by {violation:e}"
+            );
+            assert!(
+                dual.x
+                    .iter()
+                    .zip(q.lower.iter().zip(q.upper.iter()))
+                    .all(|(x, (l, u))| x >= l && x <= u)
+            );
+            let primal = q.solve(None);
+            assert!(primal.converged);
+            let (fd, fp) = (dense_objective(&q, &dual.x), dense_objective(&q, &primal.x));
+            assert!(
+                (fd - fp).abs() <= 1e-9 * (1.0 + fp),
+                "seed {seed}: {fd} vs {fp}"
+            );
+            // Warm from its own answer, Newton is done in one step.
+            let (again, _) = q.solve_dual(Some(&mu), 100);
+            assert!(
+                again.converged && again.iterations == 1,
+                "{}",
+                again.iterations
+            );
+            assert!((again.x - &dual.x).amax() < 1e-9);
+        }
     }
 }
