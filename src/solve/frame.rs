@@ -21,10 +21,19 @@ pub(crate) enum Fibers<'s> {
     Equilibrium,
     /// At the previous frame, whose MTU lengths and speeds are given (kinematic replay: the
     /// tension at this frame follows from the activation held over the frame before).
-    Previous(&'s [f64], &'s [(f64, f64)]),
+    Previous(&'s [Fiber], &'s [(f64, f64)]),
     /// At this frame (tracking: the tension one frame ahead, along the path extrapolated with
     /// this frame's speeds, follows from the activation held over the coming frame).
     Now(&'s [f64]),
+}
+
+/// An elastic muscle's fiber state between frames, with the step its integrator proposed
+/// last, the first trial step of the next frame's integrations (a stiff fiber then does not
+/// relearn its small step by rejections every frame).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Fiber {
+    pub length: f64,
+    pub step: f64,
 }
 
 /// A frame's solution.
@@ -163,15 +172,15 @@ pub(crate) fn equilibrium_fiber(
 /// Advances one elastic muscle over a frame with activation held at `a` (excitation equal to
 /// activation, so activation dynamics are at rest), integrating the fiber state with the muscle
 /// module's error-controlled integrator along the path between the two frames. Returns the new
-/// fiber length and the tendon force there.
+/// fiber state and the tendon force there.
 pub(crate) fn step_fiber(
     m: &Millard,
-    fiber: f64,
+    fiber: Fiber,
     from: (f64, f64),
     to: (f64, f64),
     dt: f64,
     a: f64,
-) -> Result<(f64, f64), SolveError> {
+) -> Result<(Fiber, f64), SolveError> {
     use crate::muscle::millard::{MuscleState, Tolerance, drive::Sampled};
     let drive = Sampled {
         t0: 0.0,
@@ -180,14 +189,21 @@ pub(crate) fn step_fiber(
         mtu_speed: vec![from.1, to.1],
         excitation: vec![a, a],
     };
-    let mut st = MuscleState::new(0.0, a, fiber);
+    let mut st = MuscleState::new(0.0, a, fiber.length);
+    st.step = fiber.step.min(dt);
     m.integrate_to(&mut st, dt, &drive, &Tolerance::default())?;
     // The integrator's last step may end past the frame; its continuous extension gives the
     // state at the frame itself. (With the state past the frame and the path at the frame, a
     // stiff tendon's force was off by percent of Fiso, and secant slopes were noise.)
-    let fiber = st.at(dt)[1];
-    let out = m.outputs(a, fiber, to.0, to.1)?;
-    Ok((fiber, out.tendon_force))
+    let length = st.at(dt)[1];
+    let out = m.outputs(a, length, to.0, to.1)?;
+    Ok((
+        Fiber {
+            length,
+            step: st.step,
+        },
+        out.tendon_force,
+    ))
 }
 
 /// The secant line (slope, offset) of muscle `m`'s tendon force in the activation around
@@ -216,14 +232,20 @@ fn elastic_line(
             }
             Fibers::Now(st) => {
                 let ahead = (l + vel * dt, vel);
-                Ok(step_fiber(mm, st[m], lengths[m], ahead, dt, act)?.1)
+                let fiber = Fiber {
+                    length: st[m],
+                    step: dt,
+                };
+                Ok(step_fiber(mm, fiber, lengths[m], ahead, dt, act)?.1)
             }
             Fibers::Equilibrium => elastic_tension(mm, stiff, act, l, vel, &mut fallbacks),
         }
     };
-    let (tl, th, t0) = (tension(lo)?, tension(hi)?, tension(a0)?);
+    // Over one frame the fiber moves little, so the tension is near-affine in the held
+    // activation at this width: the line through the two ends stands for the curve.
+    let (tl, th) = (tension(lo)?, tension(hi)?);
     let slope = ((th - tl) / (hi - lo)).max(0.0);
-    Ok((slope, t0 - slope * a0, fallbacks))
+    Ok((slope, tl - slope * lo, fallbacks))
 }
 
 impl<'a> Redundancy<'a> {

@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use super::SolveError;
-use super::frame::{Fibers, Redundancy, equilibrium_fiber, excitation, step_fiber};
+use super::frame::{Fiber, Fibers, Redundancy, equilibrium_fiber, excitation, step_fiber};
 use crate::muscle::millard::Millard;
 use crate::retarget::Reference;
 
@@ -127,7 +127,7 @@ pub fn inverse(
     let mut out = InverseResult::empty(pipeline, &red);
     let mut prev: Option<Vec<f64>> = None;
     // Elastic fiber lengths at the previous frame, and that frame's MTU lengths and speeds.
-    let mut state: Option<Vec<f64>> = None;
+    let mut state: Option<Vec<Fiber>> = None;
     let mut prev_lengths: Vec<(f64, f64)> = Vec::new();
     for f in 0..reference.qpos.len() {
         let fibers = match &state {
@@ -158,7 +158,7 @@ pub fn inverse(
         if pipeline == Pipeline::Elastic {
             let ms = &elastic.expect("checked by Redundancy::new").0;
             // Each muscle's state advances on its own, in parallel.
-            let next: Vec<f64> = (0..nm)
+            let next: Vec<Fiber> = (0..nm)
                 .into_par_iter()
                 .map(|m| match &state {
                     Some(st) => {
@@ -166,7 +166,8 @@ pub fn inverse(
                         step_fiber(&ms[m], st[m], prev_lengths[m], s.lengths[m], dt, act)
                             .map(|r| r.0)
                     }
-                    None => equilibrium_fiber(&ms[m], &red.stiff[m], a[m], s.lengths[m]),
+                    None => equilibrium_fiber(&ms[m], &red.stiff[m], a[m], s.lengths[m])
+                        .map(|length| Fiber { length, step: dt }),
                 })
                 .collect::<Result<_, _>>()?;
             state = Some(next);
