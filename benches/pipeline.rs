@@ -37,13 +37,25 @@ fn main() {
         .num_threads(1)
         .build()
         .unwrap();
-    for p in [Pipeline::Rigid, Pipeline::Elastic] {
-        let res = one.install(|| solve::inverse(r2d, p, Some(&elastic), &options).unwrap());
+    // Best of several rounds: noise on a shared machine only slows a round down.
+    for (p, rounds) in [(Pipeline::Rigid, 7), (Pipeline::Elastic, 3)] {
+        let mut rates = Vec::new();
+        let mut frames = 0;
+        for _ in 0..rounds {
+            let res = one.install(|| solve::inverse(r2d, p, Some(&elastic), &options).unwrap());
+            frames = res.activations.len();
+            rates.push(frames as f64 / res.seconds);
+        }
+        let best = rates.iter().copied().fold(0.0, f64::max);
+        let median = {
+            let mut r = rates.clone();
+            r.sort_by(f64::total_cmp);
+            r[r.len() / 2]
+        };
         println!(
-            "inverse {:7} on mm240-2d, one core: {:7.0} frames/s ({} frames)",
+            "inverse {:7} on mm240-2d, one core: {best:7.0} frames/s best, {median:7.0} median \
+             of {rounds} rounds ({frames} frames)",
             p.name(),
-            res.activations.len() as f64 / res.seconds,
-            res.activations.len()
         );
     }
     let jobs = [
