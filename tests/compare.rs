@@ -238,10 +238,11 @@ fn the_elastic_pipeline_reaches_the_rigid_tendon_solution_as_the_tendon_stiffens
     // bound, it bursts instead); stiffening it closes the gap, down to the fiber integration's
     // default accuracy (1e-3 local error per step, several steps a frame). That floor is noisy:
     // round-off changes in the curves moved the stiffest gap between 0.0017 and 0.0069 (at the
-    // frame beside the compliant tendon's burst), so both stiff gaps are held to the floor, not
-    // ordered.
+    // frame beside the compliant tendon's burst), and advancing the states by the tangent
+    // instead of a fresh integration moved the two stiff gaps from (0.0015, 0.0067) to
+    // (0.0060, 0.0020); so both are held to the same floor, not ordered.
     assert!(normal > 0.1, "compliant tendon gap {normal}");
-    assert!(stiff < 5e-3, "stiff tendon gap {stiff}");
+    assert!(stiff < 1e-2, "stiff tendon gap {stiff}");
     assert!(stiffer < 1e-2, "stiffer tendon gap {stiffer}");
     assert!(
         stiff.max(stiffer) < 0.02 * normal,

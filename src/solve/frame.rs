@@ -48,6 +48,8 @@ pub(crate) struct FrameSolution {
     pub reserve: f64,
     /// MTU lengths and speeds at the frame.
     pub lengths: Vec<(f64, f64)>,
+    /// Per muscle, the last pass's tangent point (elastic, with a fiber state).
+    pub tangents: Vec<Option<Tangent>>,
 }
 
 /// What every frame shares: muscles, their activation dynamics and rigid twins, rows, feet.
@@ -194,7 +196,7 @@ pub(crate) fn step_fiber(
     m.integrate_to(&mut st, dt, &drive, &Tolerance::default())?;
     // The integrator's last step may end past the frame; its continuous extension gives the
     // state at the frame itself. (With the state past the frame and the path at the frame, a
-    // stiff tendon's force was off by percent of Fiso, and secant slopes were noise.)
+    // stiff tendon's force was off by percent of Fiso, and finite-difference slopes were noise.)
     let length = st.at(dt)[1];
     let out = m.outputs(a, length, to.0, to.1)?;
     Ok((
@@ -206,8 +208,33 @@ pub(crate) fn step_fiber(
     ))
 }
 
-/// The secant line (slope, offset) of muscle `m`'s tendon force in the activation around
-/// `around`, and how many of its equilibria fell back to a rigid tendon.
+/// Where an elastic muscle's line was taken: the activation, the fiber state reached with it
+/// held over the frame, and that state's sensitivity to the activation (dl/da).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Tangent {
+    pub activation: f64,
+    pub fiber: Fiber,
+    pub sensitivity: f64,
+}
+
+impl Tangent {
+    /// The fiber state for activation `a` held over the frame, to first order, if `a` is
+    /// within `reach` of the linearisation point.
+    pub fn advance(&self, a: f64, reach: f64) -> Option<Fiber> {
+        ((a - self.activation).abs() <= reach).then_some(Fiber {
+            length: self.fiber.length + self.sensitivity * (a - self.activation),
+            step: self.fiber.step,
+        })
+    }
+}
+
+/// The line (slope, offset) of muscle `m`'s tendon force in the activation around `around`,
+/// how many of its equilibria fell back to a rigid tendon, and, with a fiber state, the
+/// tangent's point. With a fiber state, one integration over the frame at the activation
+/// gives the force, and the fiber's sensitivity to the activation there gives the slope
+/// ([`Millard::held_activation_slope`]): the tangent, exact to first order and free of the
+/// integrator's error that a finite difference would divide by its width. At equilibrium
+/// (the first frame), the secant through a0 +- 0.02.
 fn elastic_line(
     mm: &Millard,
     stiff: &Millard,
@@ -216,36 +243,37 @@ fn elastic_line(
     lengths: &[(f64, f64)],
     around: f64,
     dt: f64,
-) -> Result<(f64, f64, usize), SolveError> {
+) -> Result<(f64, f64, usize, Option<Tangent>), SolveError> {
     let (l, vel) = lengths[m];
     let a0 = around.clamp(mm.min_activation, 1.0);
-    // Wide enough that the integrator's error (its tolerance, ~1e-3 Fiso) stays small against
-    // the force difference; the second pass relinearises around the solution, so the width
-    // costs little accuracy.
-    let h = 0.02;
-    let (lo, hi) = ((a0 - h).max(mm.min_activation), (a0 + h).min(1.0));
-    let mut fallbacks = 0;
-    let mut tension = |act: f64| -> Result<f64, SolveError> {
-        match fibers {
-            Fibers::Previous(st, before) => {
-                Ok(step_fiber(mm, st[m], before[m], lengths[m], dt, act)?.1)
-            }
-            Fibers::Now(st) => {
-                let ahead = (l + vel * dt, vel);
-                let fiber = Fiber {
-                    length: st[m],
-                    step: dt,
-                };
-                Ok(step_fiber(mm, fiber, lengths[m], ahead, dt, act)?.1)
-            }
-            Fibers::Equilibrium => elastic_tension(mm, stiff, act, l, vel, &mut fallbacks),
+    let (fiber, from, to) = match fibers {
+        Fibers::Previous(st, before) => (st[m], before[m], lengths[m]),
+        Fibers::Now(st) => {
+            let fiber = Fiber {
+                length: st[m],
+                step: dt,
+            };
+            (fiber, lengths[m], (l + vel * dt, vel))
+        }
+        Fibers::Equilibrium => {
+            let h = 0.02;
+            let (lo, hi) = ((a0 - h).max(mm.min_activation), (a0 + h).min(1.0));
+            let mut fallbacks = 0;
+            let tl = elastic_tension(mm, stiff, lo, l, vel, &mut fallbacks)?;
+            let th = elastic_tension(mm, stiff, hi, l, vel, &mut fallbacks)?;
+            let slope = ((th - tl) / (hi - lo)).max(0.0);
+            return Ok((slope, tl - slope * lo, fallbacks, None));
         }
     };
-    // Over one frame the fiber moves little, so the tension is near-affine in the held
-    // activation at this width: the line through the two ends stands for the curve.
-    let (tl, th) = (tension(lo)?, tension(hi)?);
-    let slope = ((th - tl) / (hi - lo)).max(0.0);
-    Ok((slope, tl - slope * lo, fallbacks))
+    let (end, t0) = step_fiber(mm, fiber, from, to, dt, a0)?;
+    let (slope, sensitivity) = mm.held_activation_slope(a0, end.length, to.0, to.1, dt)?;
+    let slope = slope.max(0.0);
+    let tangent = Tangent {
+        activation: a0,
+        fiber: end,
+        sensitivity,
+    };
+    Ok((slope, t0 - slope * a0, 0, Some(tangent)))
 }
 
 impl<'a> Redundancy<'a> {
@@ -477,16 +505,17 @@ impl<'a> Redundancy<'a> {
         let passes = if pipeline == Pipeline::Elastic { 2 } else { 1 };
         let mut around = a_prev.clone();
         let mut solution = None;
+        let mut tangents = Vec::new();
         for _ in 0..passes {
             let mut cc = rhs.clone();
             // Tension = offset + slope a (>= 0) per muscle; actuator force is its negative.
-            // The elastic secants (three fiber integrations a muscle) run in parallel, each
-            // muscle on its own, so the result does not depend on the thread count.
-            let lines: Vec<(f64, f64, usize)> = match pipeline {
+            // The elastic lines (one fiber integration a muscle) run in parallel, each muscle
+            // on its own, so the result does not depend on the thread count.
+            let lines: Vec<(f64, f64, usize, Option<Tangent>)> = match pipeline {
                 Pipeline::Rigid => (0..nm)
                     .map(|m| {
                         let (l, vel) = lengths[m];
-                        (-self.rigid[m].gain(l, vel), -self.rigid[m].bias(l), 0)
+                        (-self.rigid[m].gain(l, vel), -self.rigid[m].bias(l), 0, None)
                     })
                     .collect(),
                 Pipeline::Elastic => {
@@ -498,7 +527,7 @@ impl<'a> Redundancy<'a> {
                         .collect::<Result<_, _>>()?
                 }
             };
-            for (m, &(slope, offset, fallbacks)) in lines.iter().enumerate() {
+            for (m, &(slope, offset, fallbacks, _)) in lines.iter().enumerate() {
                 self.fallbacks += fallbacks;
                 bmat.set_column(m, &(&gm[m] * -slope));
                 cc.axpy(offset, &gm[m], 1.0);
@@ -523,6 +552,7 @@ impl<'a> Redundancy<'a> {
             }
             around = s.x.rows(0, nm).iter().copied().collect();
             solution = Some(s);
+            tangents = lines.iter().map(|l| l.3).collect();
         }
         let s = solution.expect("one pass");
         self.warm = Some((0..n).map(|i| s.x[i] <= lower[i]).collect());
@@ -543,6 +573,7 @@ impl<'a> Redundancy<'a> {
             converged: s.converged,
             reserve,
             lengths,
+            tangents,
         })
     }
 }

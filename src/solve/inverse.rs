@@ -112,6 +112,10 @@ impl InverseResult {
     }
 }
 
+/// How far (in activation) from its tangent's point an elastic muscle's state is advanced by
+/// the tangent instead of a fresh integration: the width of the secant it replaced.
+const ADVANCE_REACH: f64 = 0.02;
+
 /// Solves every frame of `reference` with `pipeline`.
 pub fn inverse(
     reference: &Reference,
@@ -163,8 +167,16 @@ pub fn inverse(
                 .map(|m| match &state {
                     Some(st) => {
                         let act = a[m].max(ms[m].min_activation);
-                        step_fiber(&ms[m], st[m], prev_lengths[m], s.lengths[m], dt, act)
-                            .map(|r| r.0)
+                        // The last pass's tangent, to first order, where the solution is
+                        // near its point (the force the QP assumed, then, to first order);
+                        // otherwise a fresh integration.
+                        match s.tangents[m].and_then(|t| t.advance(act, ADVANCE_REACH)) {
+                            Some(fiber) => Ok(fiber),
+                            None => {
+                                step_fiber(&ms[m], st[m], prev_lengths[m], s.lengths[m], dt, act)
+                                    .map(|r| r.0)
+                            }
+                        }
                     }
                     None => equilibrium_fiber(&ms[m], &red.stiff[m], a[m], s.lengths[m])
                         .map(|length| Fiber { length, step: dt }),

@@ -10,10 +10,11 @@
 //!
 //! where the residual on joint rows is the reserve torque and on root rows the residual force.
 //! Each muscle's force is affine in activation: exactly for MuJoCo's rigid muscle
-//! (f = gain a + bias); for the elastic Millard muscle, the tendon force at a frame is a secant
-//! in the activation held over the frame before, from integrating the fiber state over that
-//! frame (error-controlled), re-linearised once at the solution; the chosen activation then
-//! advances the state. See docs/method.md.
+//! (f = gain a + bias); for the elastic Millard muscle, the tendon force at a frame is the
+//! tangent in the activation held over the frame before, from integrating the fiber state over
+//! that frame (error-controlled) and the fiber's sensitivity to that activation, re-linearised
+//! once at the solution; the chosen activation then advances the state along the tangent (or
+//! by a fresh integration when it lands far from the tangent's point). See docs/method.md.
 //!
 //! `track` (`track::track`): the same QP at every step of a forward MuJoCo simulation, at the
 //! simulated state, for the reference's accelerations plus PD feedback, with the ground reaction

@@ -388,6 +388,75 @@ impl Millard {
         Ok((f, j, t))
     }
 
+    /// How the tendon force at the end of a frame of length `dt`, over which activation `a`
+    /// was held (excitation equal to activation), changes with that activation, given the
+    /// fiber length `l` reached on the path (`mtu_length`, `mtu_speed`) at the frame's end.
+    /// Returns (dF/da, s) with s = dl/da, the fiber's sensitivity from the variational
+    /// equation s' = v_l s + v_a (v = dl/dt by the implicit function theorem on the damped
+    /// equilibrium, as in [`Millard::derivatives_with_jacobian`]) with its coefficients frozen
+    /// at the end state: s = v_a (e^(v_l dt) - 1) / v_l, which tends to the quasi-static
+    /// -v_a / v_l for a stiff fiber (v_l dt << -1) and to v_a dt for a slow one. Then
+    /// dF/da = dF/dl s. The derivatives in a are one-sided at the activation's bounds (the
+    /// clamp is ignored), as a linearisation for a >= the minimum activation needs. With a
+    /// rigid tendon the force is the fiber's along the path: dF/da = Fiso fal fv cos(phi),
+    /// s = 0; a fiber clamped at its minimum length gives (0, 0).
+    pub fn held_activation_slope(
+        &self,
+        a: f64,
+        l: f64,
+        mtu_length: f64,
+        mtu_speed: f64,
+        dt: f64,
+    ) -> Result<(f64, f64), MuscleError> {
+        self.check_inputs(a, l, mtu_length, mtu_speed)?;
+        let k = self.kinematics(a, l, mtu_length, mtu_speed, None)?;
+        let p = &self.params;
+        let fiso = p.max_isometric_force;
+        if p.ignore_tendon_compliance {
+            let carries = k.fse > 0.0;
+            return Ok((
+                if carries {
+                    fiso * k.fal * k.fv * k.cos_phi
+                } else {
+                    0.0
+                },
+                0.0,
+            ));
+        }
+        if k.clamped {
+            return Ok((0.0, 0.0));
+        }
+        let (lopt, lts, beta) = (
+            p.optimal_fiber_length,
+            p.tendon_slack_length,
+            p.fiber_damping,
+        );
+        let scale = p.max_contraction_velocity * lopt;
+        let dphi_dl = self.pennation.dangle_dlength(k.l);
+        let fiber = k.a * k.fal * k.fv + k.fpe + beta * k.v_n;
+        let dlt_dl = -(k.cos_phi - k.l * k.sin_phi * dphi_dl);
+        let dr_dv = (k.a * k.fal * k.dfv + if self.damped { beta } else { 0.0 }) * k.cos_phi;
+        let dr_dl = (k.a * k.dfal * k.fv + k.dfpe) / lopt * k.cos_phi
+            - fiber * k.sin_phi * dphi_dl
+            - k.dfse / lts * dlt_dl;
+        let dr_da = k.fal * k.fv * k.cos_phi;
+        let (v_a, v_l) = (-dr_da / dr_dv * scale, -dr_dl / dr_dv * scale);
+        let z = v_l * dt;
+        let s = if z.abs() < 1e-12 {
+            v_a * dt
+        } else {
+            v_a * dt * z.exp_m1() / z
+        };
+        let slope = fiso * k.dfse / lts * dlt_dl * s;
+        if !(slope.is_finite() && s.is_finite()) {
+            return Err(MuscleError::NonFinite {
+                muscle: p.name.clone(),
+                what: "activation sensitivity",
+            });
+        }
+        Ok((slope, s))
+    }
+
     /// State derivatives (da/dt, dl/dt) at activation `a`, fiber length `l`, excitation `u`.
     pub fn derivatives(
         &self,
