@@ -1,7 +1,8 @@
 //! Throughput of the benchmark's stages (`cargo bench --bench pipeline`): retargeting ms per
 //! frame onto MM240-3D and MM240-2D, kinematic replay frames per second for the rigid and the
-//! elastic pipeline on MM240-2D on one core, and the speed-up of two threads over one on the
-//! whole solve stage (four independent solves), all in the same run on the Free bin.
+//! elastic pipeline on MM240-2D on one core (best and median of rounds), and the speed-up of
+//! two threads over one on the whole solve stage (four independent solves, best of alternating
+//! rounds), all in the same run on the Free bin.
 
 use std::time::Instant;
 
@@ -38,7 +39,7 @@ fn main() {
         .build()
         .unwrap();
     // Best of several rounds: noise on a shared machine only slows a round down.
-    for (p, rounds) in [(Pipeline::Rigid, 7), (Pipeline::Elastic, 3)] {
+    for (p, rounds) in [(Pipeline::Rigid, 21), (Pipeline::Elastic, 5)] {
         let mut rates = Vec::new();
         let mut frames = 0;
         for _ in 0..rounds {
@@ -77,9 +78,20 @@ fn main() {
         });
         t.elapsed().as_secs_f64()
     };
-    let (t1, t2) = (run(1), run(2));
+    // Best of five alternating rounds per thread count, for the same reason as above.
+    let (mut t1, mut t2) = (f64::INFINITY, f64::INFINITY);
+    let mut ratios = Vec::new();
+    for _ in 0..5 {
+        let (a, b) = (run(1), run(2));
+        (t1, t2) = (t1.min(a), t2.min(b));
+        ratios.push(a / b);
+    }
+    ratios.sort_by(f64::total_cmp);
     println!(
-        "solve stage, 4 solves: 1 thread {t1:.2} s, 2 threads {t2:.2} s: {:.2}x",
-        t1 / t2
+        "solve stage, 4 solves: 1 thread {t1:.2} s, 2 threads {t2:.2} s (best of 5 each): \
+         {:.2}x (round by round: {:.2}-{:.2}x)",
+        t1 / t2,
+        ratios[0],
+        ratios[ratios.len() - 1]
     );
 }

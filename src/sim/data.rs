@@ -178,13 +178,21 @@ impl Data {
             self.raw.moment_colind(),
         );
         let val = self.raw.actuator_moment();
+        // T's rows are mostly unit vectors: its non-zeros by row, once.
+        let rows: Vec<Vec<(usize, f64)>> = (0..t.nrows())
+            .map(|d| {
+                (0..k)
+                    .filter(|&c| t[(d, c)] != 0.0)
+                    .map(|c| (c, t[(d, c)]))
+                    .collect()
+            })
+            .collect();
         for (a, info) in self.model.index().actuators.iter().enumerate() {
             let row = info.output;
             let start = adr[row] as usize;
             for p in start..start + nnz[row] as usize {
-                let dof = col[p] as usize;
-                for c in 0..k {
-                    out[(a, c)] += val[p] * t[(dof, c)];
+                for &(c, tv) in &rows[col[p] as usize] {
+                    out[(a, c)] += val[p] * tv;
                 }
             }
         }

@@ -415,11 +415,6 @@ impl<'a> Redundancy<'a> {
         // (the length Jacobian's rows are actuators).
         d.length_jacobian_times(&t, &mut self.lq);
         let lt = &self.lq;
-        let gm: Vec<DVector<f64>> = self
-            .muscles
-            .iter()
-            .map(|&a| lt.row(a).transpose())
-            .collect();
         let lengths: Vec<(f64, f64)> = self
             .muscles
             .iter()
@@ -529,8 +524,11 @@ impl<'a> Redundancy<'a> {
             };
             for (m, &(slope, offset, fallbacks, _)) in lines.iter().enumerate() {
                 self.fallbacks += fallbacks;
-                bmat.set_column(m, &(&gm[m] * -slope));
-                cc.axpy(offset, &gm[m], 1.0);
+                let a = self.muscles[m];
+                for j in 0..k {
+                    bmat[(j, m)] = -slope * lt[(a, j)];
+                    cc[j] += offset * lt[(a, j)];
+                }
             }
             let qp = BoxQp {
                 b: bmat.clone(),

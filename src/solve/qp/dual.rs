@@ -242,7 +242,7 @@ impl Dual<'_> {
         let (q, k, n) = (self.q, self.q.w.len(), x.len());
         let (mut r, mut g, mut bu, mut z) =
             (vec![0.0; k], vec![0.0; n], vec![0.0; k], vec![0.0; k]);
-        let (mut x_t, mut bx_t) = (vec![0.0; n], vec![0.0; k]);
+        let (mut x_t, mut bx_t, mut g_t) = (vec![0.0; n], vec![0.0; k], vec![0.0; n]);
         let mut worst = self.free_gradient(x, bx, &mut r, &mut g);
         for _ in 0..8 {
             bu.fill(0.0);
@@ -258,12 +258,12 @@ impl Dual<'_> {
                 x_t[i] = v.clamp(q.lower[i], q.upper[i]);
             }
             self.product(&x_t, &mut bx_t);
-            let mut g_t = vec![0.0; n];
             let now = self.free_gradient(&x_t, &bx_t, &mut r, &mut g_t);
             if now >= worst {
                 break;
             }
-            (worst, g) = (now, g_t);
+            worst = now;
+            std::mem::swap(&mut g, &mut g_t);
             std::mem::swap(x, &mut x_t);
             std::mem::swap(bx, &mut bx_t);
         }
