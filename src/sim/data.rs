@@ -18,6 +18,15 @@ pub struct Data {
     raw: MjData<Arc<MjModel>>,
 }
 
+/// `out` as a zero matrix of the given shape, reusing its storage when the shape fits.
+fn zeroed(out: &mut DMatrix<f64>, rows: usize, cols: usize) {
+    if out.shape() != (rows, cols) {
+        *out = DMatrix::zeros(rows, cols);
+    } else {
+        out.fill(0.0);
+    }
+}
+
 fn check(model: &Model, what: &'static str, v: &[f64], expected: usize) -> Result<(), SimError> {
     if v.len() != expected {
         return Err(SimError::Length {
@@ -139,26 +148,34 @@ impl Data {
         self.raw.ten_velocity()
     }
 
-    /// MuJoCo's transmission Jacobian dL/dq (nu x nv, dense), expanded from 3.17's sparse
-    /// `actuator_moment` (rownnz/rowadr/colind). `out` is resized when needed.
-    pub fn length_jacobian(&self, out: &mut DMatrix<f64>) {
-        let (nu, nv) = (self.model.nu(), self.model.nv());
-        if out.shape() != (nu, nv) {
-            *out = DMatrix::zeros(nu, nv);
-        } else {
-            out.fill(0.0);
-        }
+    /// Each actuator's row of 3.17's sparse `actuator_moment` (rownnz/rowadr/colind): the
+    /// actuator, the DoFs and the values.
+    fn moment_rows(&self) -> impl Iterator<Item = (usize, &[i32], &[f64])> + '_ {
         let (nnz, adr, col) = (
             self.raw.moment_rownnz(),
             self.raw.moment_rowadr(),
             self.raw.moment_colind(),
         );
         let val = self.raw.actuator_moment();
-        for (a, info) in self.model.index().actuators.iter().enumerate() {
-            let row = info.output;
-            let start = adr[row] as usize;
-            for k in start..start + nnz[row] as usize {
-                out[(a, col[k] as usize)] = val[k];
+        self.model
+            .index()
+            .actuators
+            .iter()
+            .enumerate()
+            .map(move |(a, info)| {
+                let start = adr[info.output] as usize;
+                let end = start + nnz[info.output] as usize;
+                (a, &col[start..end], &val[start..end])
+            })
+    }
+
+    /// MuJoCo's transmission Jacobian dL/dq (nu x nv, dense), expanded from the sparse
+    /// `actuator_moment`. `out` is resized when needed.
+    pub fn length_jacobian(&self, out: &mut DMatrix<f64>) {
+        zeroed(out, self.model.nu(), self.model.nv());
+        for (a, cols, vals) in self.moment_rows() {
+            for (&c, &v) in cols.iter().zip(vals) {
+                out[(a, c as usize)] = v;
             }
         }
     }
@@ -166,18 +183,8 @@ impl Data {
     /// The length Jacobian times `t` (nv x k), dL/dq T (nu x k), from the sparse moments:
     /// the muscles' rows on a coupling map's independent coordinates.
     pub fn length_jacobian_times(&self, t: &DMatrix<f64>, out: &mut DMatrix<f64>) {
-        let (nu, k) = (self.model.nu(), t.ncols());
-        if out.shape() != (nu, k) {
-            *out = DMatrix::zeros(nu, k);
-        } else {
-            out.fill(0.0);
-        }
-        let (nnz, adr, col) = (
-            self.raw.moment_rownnz(),
-            self.raw.moment_rowadr(),
-            self.raw.moment_colind(),
-        );
-        let val = self.raw.actuator_moment();
+        let k = t.ncols();
+        zeroed(out, self.model.nu(), k);
         // T's rows are mostly unit vectors: its non-zeros by row, once.
         let rows: Vec<Vec<(usize, f64)>> = (0..t.nrows())
             .map(|d| {
@@ -187,12 +194,10 @@ impl Data {
                     .collect()
             })
             .collect();
-        for (a, info) in self.model.index().actuators.iter().enumerate() {
-            let row = info.output;
-            let start = adr[row] as usize;
-            for p in start..start + nnz[row] as usize {
-                for &(c, tv) in &rows[col[p] as usize] {
-                    out[(a, c)] += val[p] * tv;
+        for (a, cols, vals) in self.moment_rows() {
+            for (&dof, &v) in cols.iter().zip(vals) {
+                for &(c, tv) in &rows[dof as usize] {
+                    out[(a, c)] += v * tv;
                 }
             }
         }

@@ -50,6 +50,14 @@ struct Instant {
     clamped: bool,
 }
 
+/// See [`Millard::balance_partials`].
+struct BalancePartials {
+    dv: f64,
+    dl: f64,
+    da: f64,
+    dlt_dl: f64,
+}
+
 /// OpenSim's `calcFv`: the force-velocity multiplier that balances the tendon.
 #[inline]
 fn calc_fv(a: f64, fal: f64, fpe: f64, fse: f64, cos_phi: f64) -> f64 {
@@ -345,11 +353,10 @@ impl Millard {
         self.check_inputs(a, l, mtu_length, mtu_speed)?;
         let k = self.kinematics(a, l, mtu_length, mtu_speed, hint)?;
         let p = &self.params;
-        let (lopt, lts, vmax, beta) = (
+        let (lopt, lts, vmax) = (
             p.optimal_fiber_length,
             p.tendon_slack_length,
             p.max_contraction_velocity,
-            p.fiber_damping,
         );
         let scale = vmax * lopt;
         let (dfa_da, dfa_du) = self.activation_jacobian(a, u);
@@ -365,20 +372,10 @@ impl Millard {
         if k.clamped || p.ignore_tendon_compliance {
             return Ok((f, [[dfa_da, 0.0], [0.0, 0.0]], [dfa_du * dudt, 0.0]));
         }
-        // Implicit function theorem on R(v, l, a, lMT) = (a fal fv + fpe + beta v) cos(phi) - fse.
-        let dphi_dl = self.pennation.dangle_dlength(k.l);
-        let fiber = k.a * k.fal * k.fv + k.fpe + beta * k.v_n;
-        let dlt_dl = -(k.cos_phi - k.l * k.sin_phi * dphi_dl);
-        let dr_dv = (k.a * k.fal * k.dfv + if self.damped { beta } else { 0.0 }) * k.cos_phi;
-        let dr_dl = (k.a * k.dfal * k.fv + k.dfpe) / lopt * k.cos_phi
-            - fiber * k.sin_phi * dphi_dl
-            - k.dfse / lts * dlt_dl;
+        let r = self.balance_partials(&k);
         let activation_free = a > self.min_activation && a < 1.0;
-        let dr_da = if activation_free {
-            k.fal * k.fv * k.cos_phi
-        } else {
-            0.0
-        };
+        let (dr_dv, dr_dl) = (r.dv, r.dl);
+        let dr_da = if activation_free { r.da } else { 0.0 };
         let dr_dlmt = -k.dfse / lts;
         let j = [
             [dfa_da, 0.0],
@@ -386,6 +383,29 @@ impl Millard {
         ];
         let t = [dfa_du * dudt, -dr_dlmt / dr_dv * scale * mtu_speed];
         Ok((f, j, t))
+    }
+
+    /// Partial derivatives of the damped equilibrium's residual
+    /// R(v, l, a, lMT) = (a fal fv + fpe + beta v) cos(phi) - fse at `k` (the implicit function
+    /// theorem's inputs for dl/dt), in a without the activation clamp, and dl_t/dl.
+    fn balance_partials(&self, k: &Instant) -> BalancePartials {
+        let p = &self.params;
+        let (lopt, lts, beta) = (
+            p.optimal_fiber_length,
+            p.tendon_slack_length,
+            p.fiber_damping,
+        );
+        let dphi_dl = self.pennation.dangle_dlength(k.l);
+        let fiber = k.a * k.fal * k.fv + k.fpe + beta * k.v_n;
+        let dlt_dl = -(k.cos_phi - k.l * k.sin_phi * dphi_dl);
+        BalancePartials {
+            dv: (k.a * k.fal * k.dfv + if self.damped { beta } else { 0.0 }) * k.cos_phi,
+            dl: (k.a * k.dfal * k.fv + k.dfpe) / lopt * k.cos_phi
+                - fiber * k.sin_phi * dphi_dl
+                - k.dfse / lts * dlt_dl,
+            da: k.fal * k.fv * k.cos_phi,
+            dlt_dl,
+        }
     }
 
     /// How the tendon force at the end of a frame of length `dt`, over which activation `a`
@@ -426,28 +446,16 @@ impl Millard {
         if k.clamped {
             return Ok((0.0, 0.0));
         }
-        let (lopt, lts, beta) = (
-            p.optimal_fiber_length,
-            p.tendon_slack_length,
-            p.fiber_damping,
-        );
-        let scale = p.max_contraction_velocity * lopt;
-        let dphi_dl = self.pennation.dangle_dlength(k.l);
-        let fiber = k.a * k.fal * k.fv + k.fpe + beta * k.v_n;
-        let dlt_dl = -(k.cos_phi - k.l * k.sin_phi * dphi_dl);
-        let dr_dv = (k.a * k.fal * k.dfv + if self.damped { beta } else { 0.0 }) * k.cos_phi;
-        let dr_dl = (k.a * k.dfal * k.fv + k.dfpe) / lopt * k.cos_phi
-            - fiber * k.sin_phi * dphi_dl
-            - k.dfse / lts * dlt_dl;
-        let dr_da = k.fal * k.fv * k.cos_phi;
-        let (v_a, v_l) = (-dr_da / dr_dv * scale, -dr_dl / dr_dv * scale);
+        let scale = p.max_contraction_velocity * p.optimal_fiber_length;
+        let r = self.balance_partials(&k);
+        let (v_a, v_l) = (-r.da / r.dv * scale, -r.dl / r.dv * scale);
         let z = v_l * dt;
         let s = if z.abs() < 1e-12 {
             v_a * dt
         } else {
             v_a * dt * z.exp_m1() / z
         };
-        let slope = fiso * k.dfse / lts * dlt_dl * s;
+        let slope = fiso * k.dfse / p.tendon_slack_length * r.dlt_dl * s;
         if !(slope.is_finite() && s.is_finite()) {
             return Err(MuscleError::NonFinite {
                 muscle: p.name.clone(),
