@@ -194,15 +194,24 @@ impl Section {
         if self.table_scale == 0.0 {
             return (0.5, 0.0, 1.0);
         }
-        let s = ((x - self.x[0]) * self.table_scale).clamp(0.0, TABLE as f64);
-        // s is in [0, TABLE]: the i32 cast cannot saturate, and is cheaper than usize's.
-        let k = (s as i32).min(TABLE as i32 - 1) as usize;
-        let [a0, a1, a2, a3] = self.u_of_x[k];
-        let t = s - k as f64;
-        let u = a0 + t * (a1 + t * (a2 + t * a3));
+        let (u, k) = self.table_guess(x);
         let (lo, hi) = (self.nodes[k], self.nodes[k + 1]);
         let (blo, bhi) = (lo.min(hi), lo.max(hi));
         (u.clamp(blo, bhi), blo, bhi)
+    }
+
+    /// The table's interpolant at x and its interval, unclamped: the one-step path checks
+    /// the step it implies anyway, and the quintics are polynomials past [0, 1] too.
+    #[inline(always)]
+    fn table_guess(&self, x: f64) -> (f64, usize) {
+        // The interval clamped as an integer (one cycle per bound, where a float clamp takes
+        // four and NaN handling): x is in the section but for round-off, and t a little
+        // outside [0, 1] then only extrapolates the cubic. The i32 cast saturates (NaN to 0).
+        let s = (x - self.x[0]) * self.table_scale;
+        let k = (s as i32).clamp(0, TABLE as i32 - 1) as usize;
+        let [a0, a1, a2, a3] = self.u_of_x[k];
+        let t = s - k as f64;
+        (a0 + t * (a1 + t * (a2 + t * a3)), k)
     }
 
     /// (y, dy/dx) at x inside this section.
@@ -223,7 +232,10 @@ impl Section {
     /// table's guess): enough for the curvature term of a Halley step, not for output.
     #[inline(always)]
     pub fn value_slope_curvature(&self, x: f64) -> (f64, f64, f64) {
-        let (u0, _, _) = self.guess_u(x);
+        if self.table_scale == 0.0 {
+            return self.eval(x);
+        }
+        let (u0, _) = self.table_guess(x);
         let (x0, x1, x2) = estrin3(&self.cx, u0);
         let (y0, y1, y2) = estrin3(&self.cy, u0);
         if x1 != 0.0 {
@@ -296,17 +308,48 @@ pub struct Curve {
     pub y1: f64,
     pub dydx0: f64,
     pub dydx1: f64,
-    /// Upper bounds on |d3y/dx3| over each section (zero on the linear extensions).
-    third_derivative_bounds: Vec<f64>,
+    /// Where each section starts, side by side (unused slots +inf): the lookup reads one
+    /// cache line instead of walking sections a table apart in memory.
+    starts: [f64; MAX_SECTIONS],
+    /// Upper bounds on |d3y/dx3| over each section.
+    third_derivative_bounds: [f64; MAX_SECTIONS],
+}
+
+/// OpenSim's Millard curves have at most five sections.
+const MAX_SECTIONS: usize = 6;
+
+/// The section starts and third-derivative bounds of `sections`, in fixed arrays.
+fn section_index(sections: &[Section]) -> ([f64; MAX_SECTIONS], [f64; MAX_SECTIONS]) {
+    assert!(
+        !sections.is_empty() && sections.len() <= MAX_SECTIONS,
+        "a curve has 1..={MAX_SECTIONS} sections"
+    );
+    assert!(
+        sections
+            .windows(2)
+            .all(|w| w[0].x[5] == w[1].x[0] && w[0].x[0] <= w[0].x[5]),
+        "a curve's sections are chained left to right"
+    );
+    let (mut starts, mut bounds) = ([f64::INFINITY; MAX_SECTIONS], [0.0; MAX_SECTIONS]);
+    for (k, (s, b)) in sections
+        .iter()
+        .zip(third_derivative_bound(sections))
+        .enumerate()
+    {
+        starts[k] = s.x[0];
+        bounds[k] = b;
+    }
+    (starts, bounds)
 }
 
 impl Curve {
     /// Builds a curve from sections, with the end values and slopes used for extrapolation.
     pub fn new(sections: Vec<Section>, ends: [f64; 6]) -> Curve {
         let [x0, x1, y0, y1, dydx0, dydx1] = ends;
-        let third_derivative_bounds = third_derivative_bound(&sections);
+        let (starts, third_derivative_bounds) = section_index(&sections);
         Curve {
             sections,
+            starts,
             x0,
             x1,
             y0,
@@ -324,8 +367,10 @@ impl Curve {
             .iter()
             .map(|s| Section::new(s.y, s.x))
             .collect();
+        let (starts, third_derivative_bounds) = section_index(&sections);
         Curve {
-            third_derivative_bounds: third_derivative_bound(&sections),
+            starts,
+            third_derivative_bounds,
             sections,
             x0: self.y0,
             x1: self.y1,
@@ -336,27 +381,46 @@ impl Curve {
         }
     }
 
+    /// OpenSim's calcIndex for x in [x0, x1]: the section with x0 <= x < x5, the last one
+    /// also taking its end point. The sections are chained, so that is the last section that
+    /// starts at or before x. A loop that branches, not a branch-free count: the branches
+    /// predict, where a count would put every comparison on the evaluation's dependency chain.
+    #[inline(always)]
+    fn index(&self, x: f64) -> usize {
+        let mut k = 0;
+        while k + 1 < MAX_SECTIONS && x >= self.starts[k + 1] {
+            k += 1;
+        }
+        k
+    }
+
     #[inline(always)]
     fn section(&self, x: f64) -> &Section {
-        // OpenSim's calcIndex: x0 <= x < x5, the last section also takes its end point.
-        self.sections
-            .iter()
-            .find(|s| x >= s.x[0] && x < s.x[5])
-            .unwrap_or(&self.sections[self.sections.len() - 1])
+        &self.sections[self.index(x).min(self.sections.len() - 1)]
     }
 
     /// An upper bound on |d3y/dx3| for x between `a` and `b`: the largest over the sections
-    /// that the interval overlaps.
+    /// that the interval overlaps (zero beyond the ends, where the curve is linear; infinite
+    /// for NaN).
+    #[inline]
     pub fn third_derivative_bound(&self, a: f64, b: f64) -> f64 {
-        let (lo, hi) = (a.min(b), a.max(b));
-        self.sections
-            .iter()
-            .zip(&self.third_derivative_bounds)
-            .filter(|(s, _)| {
-                let (s0, s1) = (s.x[0].min(s.x[5]), s.x[0].max(s.x[5]));
-                hi >= s0 && lo <= s1
-            })
-            .fold(0.0, |m, (_, &b)| m.max(b))
+        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+        if !(hi >= self.x0 && lo <= self.x1) {
+            return if lo.is_nan() || hi.is_nan() {
+                f64::INFINITY
+            } else {
+                0.0
+            };
+        }
+        // Below x0 the index is the first section's, above x1 the last's: both overlap.
+        let (first, last) = (self.index(lo), self.index(hi).min(self.sections.len() - 1));
+        let mut bound = self.third_derivative_bounds[first];
+        for &b in &self.third_derivative_bounds[first + 1..=last.max(first)] {
+            if b > bound {
+                bound = b;
+            }
+        }
+        bound
     }
 
     /// Value at x.
@@ -423,6 +487,61 @@ mod tests {
         assert!((fd - c.derivative(0.6)).abs() < 1e-7);
         // Linear outside.
         assert!((c.value(1.5) - (1.0 + 3.0 * 0.5)).abs() < 1e-15);
+    }
+}
+
+#[cfg(test)]
+mod index_tests {
+    use crate::muscle::millard::curves::{CurveParams, CurveSet};
+
+    /// The section lookup is OpenSim's calcIndex (x0 <= x < x5, the last section also takes
+    /// its end), written out here by scanning the sections, at every section end, just beside
+    /// it, and past the curve's ends; the third-derivative bound is the largest over the
+    /// sections that the points of an interval are evaluated on.
+    #[test]
+    fn lookup_and_bounds_follow_the_sections() {
+        for damped in [true, false] {
+            let set = CurveSet::build(&CurveParams::default(), damped);
+            for c in [
+                &set.active_force_length,
+                &set.force_velocity,
+                &set.force_velocity_inverse,
+                &set.fiber_force_length,
+                &set.tendon_force_length,
+                &set.tendon_force_length_inverse,
+            ] {
+                let n = c.sections.len();
+                let calc_index = |x: f64| {
+                    c.sections
+                        .iter()
+                        .position(|s| x >= s.x[0] && x < s.x[5])
+                        .unwrap_or(n - 1)
+                };
+                let mut xs = vec![c.x0 - 1.0, c.x1 + 1.0];
+                for s in &c.sections {
+                    for e in [s.x[0], s.x[5], 0.5 * (s.x[0] + s.x[5])] {
+                        xs.extend([e, e - 1e-12, e + 1e-12]);
+                    }
+                }
+                for &x in xs.iter().filter(|&&x| x >= c.x0 && x <= c.x1) {
+                    assert_eq!(c.index(x).min(n - 1), calc_index(x), "x = {x}");
+                }
+                for &a in &xs {
+                    for &b in &xs {
+                        let (lo, hi) = (a.min(b).max(c.x0), a.max(b).min(c.x1));
+                        let scan = if lo > hi {
+                            0.0
+                        } else {
+                            (calc_index(lo)..=calc_index(hi))
+                                .map(|k| c.third_derivative_bounds[k])
+                                .fold(0.0, f64::max)
+                        };
+                        assert_eq!(c.third_derivative_bound(a, b), scan, "[{a}, {b}]");
+                    }
+                }
+                assert_eq!(c.third_derivative_bound(f64::NAN, c.x0), f64::INFINITY);
+            }
+        }
     }
 }
 

@@ -176,20 +176,22 @@ impl Millard {
             ferr = fm * cos_phi - fse * fiso;
 
             // calcFiberStiffness, calc_DFiberForceAT_DFiberLength(AT), calc_DTendonForce_DFiberLength
+            // With a fixed width h, dphi/dl = -tan(phi) / l: OpenSim's
+            // -sin(phi) dphi/dl is cos' = s^2 / (c l), and d(l cos)/dl = c + s^2 / c = 1 / c,
+            // which spares its root and two divisions.
+            let (s2, inv_c, inv_l) = (sin_phi * sin_phi, 1.0 / cos_phi, 1.0 / lce);
+            let dcos = s2 * inv_c * inv_l;
             let dfm_dlce = fiso * (a * dfal * fv + dfpe) * inv_lopt;
-            let dphi_dlce = pen.dangle_dlength(lce);
-            let dfmat_dlce = dfm_dlce * cos_phi + fm * (-sin_phi * dphi_dlce);
-            let dlceat_dlce = cos_phi - lce * sin_phi * dphi_dlce;
-            let dfmat_dlceat = dfmat_dlce / dlceat_dlce;
+            let dfmat_dlce = dfm_dlce * cos_phi + fm * dcos;
+            let dlceat_dlce = inv_c;
+            let dfmat_dlceat = dfmat_dlce * cos_phi;
             let dft_dtl = dfse * fiso * inv_lts;
             let dtl_dlce = -dlceat_dlce;
             let dft_dlce = dft_dtl * dtl_dlce;
             let dferr_dlce = dfmat_dlce - dft_dlce;
-            // The balance's curvature, the pennation's included (fixed width h: cos' = s^2/(c l),
-            // cos'' = -s^2 (3 + s^2/c^2) / (c l^2), tl' = -1/c, tl'' = s^2 / (c^3 l)), with
-            // the fiber velocity held: it turns the Newton step into Halley's.
-            let (s2, inv_c, inv_l) = (sin_phi * sin_phi, 1.0 / cos_phi, 1.0 / lce);
-            let dcos = s2 * inv_c * inv_l;
+            // The balance's curvature, the pennation's included (cos'' = -s^2 (3 + s^2/c^2) /
+            // (c l^2), tl' = -1/c, tl'' = s^2 / (c^3 l)), with the fiber velocity held: it
+            // turns the Newton step into Halley's.
             let ddcos = -s2 * inv_c * inv_l * inv_l * (3.0 + s2 * inv_c * inv_c);
             let ddtl = s2 * inv_c * inv_c * inv_c * inv_l;
             let d2fm_dlce2 = fiso * (a * ddfal * fv + ddfpe) * inv_lopt * inv_lopt;
