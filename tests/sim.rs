@@ -133,6 +133,35 @@ fn tendon_lengths_velocities_and_moment_arms_match_closed_form() {
     assert_eq!(jac, -r);
 }
 
+/// With actuation disabled (the elastic pipelines' forward model) the actuators' lengths and
+/// velocities are still the musculotendon paths': the same as libmujoco reports for the model
+/// with actuation, at the same state (MuJoCo itself leaves actuator_velocity at zero there).
+#[test]
+fn actuation_disabled_keeps_actuator_lengths_and_velocities() {
+    let m = arm();
+    let off = m.with_actuation_disabled();
+    let (q, v) = ([0.4, 0.7], [1.3, -0.6]);
+    let (mut on_d, mut off_d) = (m.make_data(), off.make_data());
+    on_d.set_kinematics(&q, &v).unwrap();
+    for forward in [false, true] {
+        off_d.set_state(&q, &v).unwrap();
+        if forward {
+            off_d.forward();
+        } else {
+            off_d.kinematics();
+        }
+        assert_eq!(off_d.mtu_lengths(), on_d.mtu_lengths());
+        assert!(
+            on_d.mtu_velocities().iter().all(|x| x.abs() > 1e-3),
+            "{:?}",
+            on_d.mtu_velocities()
+        );
+        for (a, b) in off_d.mtu_velocities().iter().zip(on_d.mtu_velocities()) {
+            assert!((a - b).abs() < 1e-14, "{a} vs {b}");
+        }
+    }
+}
+
 #[test]
 fn site_pose_and_jacobian_match_closed_form() {
     // Both the full position pass and the pose-only one (`set_pose`) the retargeting fit uses.

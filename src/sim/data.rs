@@ -112,6 +112,37 @@ impl Data {
     pub fn kinematics(&mut self) {
         self.raw.fwd_position();
         self.raw.fwd_velocity();
+        self.actuator_velocities_if_disabled();
+    }
+
+    /// With actuation disabled (`Model::with_actuation_disabled`) `mj_fwdVelocity` leaves
+    /// actuator_velocity at zero, though the lengths and moments are computed; the elastic
+    /// pipelines need the MTU speeds, so they are formed here, moment times qvel, without
+    /// allocating.
+    fn actuator_velocities_if_disabled(&mut self) {
+        let m = self.model.raw().ffi();
+        if m.opt.disableflags & mujoco_rs::mujoco_c::mjtDisableBit::mjDSBL_ACTUATION as i32 == 0 {
+            return;
+        }
+        let (nu, nv) = (m.nu as usize, m.nv as usize);
+        // SAFETY: the data's own arrays, sized by its model: the moment matrix's sparsity
+        // (nu rows; its values and columns at those rows' addresses), qvel (nv) and
+        // actuator_velocity (nu), which is written while the others are only read.
+        unsafe {
+            let d = self.raw.ffi_mut() as *mut mujoco_rs::mujoco_c::mjData;
+            let nnz = std::slice::from_raw_parts((*d).moment_rownnz, nu);
+            let adr = std::slice::from_raw_parts((*d).moment_rowadr, nu);
+            let qvel = std::slice::from_raw_parts((*d).qvel, nv);
+            let out = std::slice::from_raw_parts_mut((*d).actuator_velocity, nu);
+            for r in 0..nu {
+                let start = adr[r] as usize;
+                out[r] = (start..start + nnz[r] as usize)
+                    .map(|k| {
+                        *(*d).actuator_moment.add(k) * qvel[*(*d).moment_colind.add(k) as usize]
+                    })
+                    .sum();
+            }
+        }
     }
 
     /// Sets qpos (checked; qvel zeroed) and computes body, site and geom poses and what site
@@ -380,6 +411,7 @@ impl Data {
     /// Forward dynamics at the current state (`mj_forward`), without integrating.
     pub fn forward(&mut self) {
         self.raw.forward();
+        self.actuator_velocities_if_disabled();
     }
 
     /// One integration step (`mj_step`) with the current controls.
@@ -387,10 +419,16 @@ impl Data {
         self.raw.step();
     }
 
-    /// How many times MuJoCo has found the accelerations non-finite or huge and reset the state
-    /// to the model's initial one (`mjWARN_BADQACC`); the step then goes on from there.
+    /// How many times MuJoCo has found the positions, velocities or accelerations non-finite
+    /// or huge and reset the state to the model's initial one (`mjWARN_BADQPOS`,
+    /// `mjWARN_BADQVEL`, `mjWARN_BADQACC`); the step then goes on from there.
     pub fn instability_resets(&self) -> i32 {
-        self.raw.ffi().warning[mujoco_rs::mujoco_c::mjtWarning::mjWARN_BADQACC as usize].number
+        use mujoco_rs::mujoco_c::mjtWarning::{mjWARN_BADQACC, mjWARN_BADQPOS, mjWARN_BADQVEL};
+        let w = &self.raw.ffi().warning;
+        [mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC]
+            .iter()
+            .map(|&k| w[k as usize].number)
+            .sum()
     }
 
     /// Actuator forces in actuation space (N; muscles pull, so they are <= 0), from the last
@@ -439,6 +477,25 @@ impl Data {
     pub fn contact_normal_force(&self) -> (usize, f64) {
         let n = self.raw.ncon().max(0) as usize;
         (n, (0..n).map(|c| self.raw.contact_force(c)[0]).sum())
+    }
+
+    /// The normal force (N) of the last forward pass's contacts on each body in `bodies`, into
+    /// `out` (zeroed first); a contact between two listed bodies counts for both. No
+    /// allocation.
+    pub fn contact_force_on(&self, bodies: &[usize], out: &mut [f64]) {
+        assert_eq!(bodies.len(), out.len(), "one output per body");
+        out.fill(0.0);
+        let m = &**self.model.raw();
+        let geom_body = m.geom_bodyid();
+        for (c, contact) in self.raw.contact().iter().enumerate() {
+            let normal = self.raw.contact_force(c)[0];
+            for g in contact.geom.into_iter().filter(|&g| g >= 0) {
+                let body = geom_body[g as usize] as usize;
+                if let Some(k) = bodies.iter().position(|&b| b == body) {
+                    out[k] += normal;
+                }
+            }
+        }
     }
 
     /// Sets the applied generalised forces (e.g. forces of a muscle model outside MuJoCo).
