@@ -80,6 +80,16 @@ fn main() {
         lib_dir.join("libmujoco.so").display()
     );
     println!("cargo::rustc-link-arg=-Wl,-rpath,{}", lib_dir.display());
+    // Feature `rl`: the vendored torch-sys provisions libtorch and names its folder.
+    if std::env::var_os("CARGO_FEATURE_RL").is_some() {
+        match std::env::var_os("DEP_TCH_LIBTORCH_LIB") {
+            Some(dir) => println!(
+                "cargo::rustc-link-arg=-Wl,-rpath,{}",
+                PathBuf::from(dir).display()
+            ),
+            None => fail("feature rl: torch-sys did not report its libtorch folder"),
+        }
+    }
 
     let models = provision::provision(
         &provision::MUSCLEMIMIC_MODELS_WHEEL,

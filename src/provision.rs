@@ -51,6 +51,43 @@ pub const MUJOCO_WHEEL: Pinned = Pinned {
 /// The file inside [`MUJOCO_WHEEL`] that mujoco-rs 7.0.0 binds.
 pub const MUJOCO_LIBRARY: &str = "mujoco/libmujoco.so.3.17.0";
 
+/// libtorch 2.15.0 (what tch 0.27 binds) for x86-64 Linux, from the CPython 3.11 `torch` wheel:
+/// only its headers and CPU libraries are unpacked (`vendor/torch-sys/build.rs`, feature `rl`).
+pub const TORCH_WHEEL: Pinned = Pinned {
+    requirement: "torch==2.15.0",
+    filename: "torch-2.15.0-cp311-cp311-manylinux_2_28_x86_64.whl",
+    sha256: "48c2d861134c0b5697c7602cb5ffa68f62a2989fdcd1717e593356f67996ca1e",
+    pip_args: &[
+        "--only-binary=:all:",
+        "--platform",
+        "manylinux_2_28_x86_64",
+        "--python-version",
+        "3.11",
+        "--implementation",
+        "cp",
+        "--abi",
+        "cp311",
+    ],
+};
+
+/// The CUDA runtime that the wheel's `libtorch_cpu.so` names as a dependency (it is loaded, not
+/// used, on a machine without a GPU), from the wheel's pinned `cuda-toolkit==13.2.2`.
+pub const CUDA_RUNTIME_WHEEL: Pinned = Pinned {
+    requirement: "nvidia-cuda-runtime==13.2.86",
+    filename: "nvidia_cuda_runtime-13.2.86-py3-none-manylinux2014_x86_64.manylinux_2_17_x86_64.whl",
+    sha256: "3498247680dfddce31bad102af7e3e26fc795342a3cac64722bb0fa95e7f60f0",
+    // pip matches `--platform` exactly, not older manylinux tags: name the file's own.
+    pip_args: &["--only-binary=:all:", "--platform", "manylinux_2_17_x86_64"],
+};
+
+/// CUPTI, the other CUDA library `libtorch_cpu.so` names.
+pub const CUDA_CUPTI_WHEEL: Pinned = Pinned {
+    requirement: "nvidia-cuda-cupti==13.2.86",
+    filename: "nvidia_cuda_cupti-13.2.86-py3-none-manylinux_2_25_x86_64.whl",
+    sha256: "8fa29f15dd8336181f961764d9d95236fc6b931dd0c8fcf8cd70aab0c310b586",
+    pip_args: &["--only-binary=:all:", "--platform", "manylinux_2_25_x86_64"],
+};
+
 /// MuscleMimic's model package: MyoFullBody (416 muscles) and its meshes.
 pub const MUSCLEMIMIC_MODELS_WHEEL: Pinned = Pinned {
     requirement: "musclemimic_models==1.0.6",
@@ -386,6 +423,75 @@ pub fn unpack_tar_gz(
     })();
     let _ = fs::remove_dir_all(&tmp);
     result
+}
+
+/// The folder under the cache that [`provision_libtorch`] assembles, in the layout libtorch's
+/// own archives have (`include/`, `lib/`, `build-version`).
+pub const LIBTORCH_DIR: &str = "libtorch-2.15.0";
+
+/// The CPU libraries of [`TORCH_WHEEL`] (libtorch.so itself only forwards to the CUDA library).
+const TORCH_CPU_LIBS: [&str; 3] = ["libc10.so", "libtorch_cpu.so", "libgomp.so.1"];
+
+/// libtorch 2.15.0 for the CPU from PyPI: the torch wheel's headers and CPU libraries, with the
+/// two CUDA runtime libraries its CPU library names beside them (the libraries' own rpath,
+/// `$ORIGIN`, finds them there). Each wheel is pinned and checked, unpacked into its own cache
+/// folder, then linked (hard links, else copies) into [`LIBTORCH_DIR`], which is renamed into
+/// place complete.
+pub fn provision_libtorch(cache: &Path, pip: &Pip) -> Result<PathBuf, ProvisionError> {
+    let dest = cache.join(LIBTORCH_DIR);
+    if dest.join("build-version").is_file() {
+        return Ok(dest);
+    }
+    let torch_select = |name: &Path| {
+        if let Ok(rel) = name.strip_prefix("torch/include") {
+            return (!rel.as_os_str().is_empty()).then(|| Path::new("include").join(rel));
+        }
+        let rel = name.strip_prefix("torch/lib").ok()?;
+        TORCH_CPU_LIBS
+            .contains(&rel.to_str()?)
+            .then(|| Path::new("lib").join(rel))
+    };
+    let torch = provision(&TORCH_WHEEL, &torch_select, "torch-2.15.0-cpu", cache, pip)?;
+    let mut cuda = Vec::new();
+    for (pinned, lib, dir) in [
+        (
+            &CUDA_RUNTIME_WHEEL,
+            "libcudart.so.13",
+            "nvidia-cuda-runtime-13.2.86",
+        ),
+        (
+            &CUDA_CUPTI_WHEEL,
+            "libcupti.so.13",
+            "nvidia-cuda-cupti-13.2.86",
+        ),
+    ] {
+        let member = Path::new("nvidia/cu13/lib").join(lib);
+        let select = |name: &Path| (name == member).then(|| PathBuf::from(lib));
+        cuda.push(provision(pinned, &select, dir, cache, pip)?.join(lib));
+    }
+    let tmp = temp_sibling(&dest, "assemble");
+    let result = (|| {
+        let lib = tmp.join("lib");
+        fs::create_dir_all(&lib).map_err(io_err(&lib))?;
+        let include = tmp.join("include");
+        std::os::unix::fs::symlink(torch.join("include"), &include).map_err(io_err(&include))?;
+        let torch_libs = TORCH_CPU_LIBS.iter().map(|l| torch.join("lib").join(l));
+        for from in torch_libs.chain(cuda.iter().cloned()) {
+            let to = lib.join(from.file_name().expect("a file"));
+            if fs::hard_link(&from, &to).is_err() {
+                fs::copy(&from, &to).map_err(io_err(&to))?;
+            }
+        }
+        let version = tmp.join("build-version");
+        fs::write(&version, "2.15.0\n").map_err(io_err(&version))?;
+        match fs::rename(&tmp, &dest) {
+            // Another build assembled it first.
+            Err(_) if dest.join("build-version").is_file() => Ok(()),
+            r => r.map_err(io_err(&dest)),
+        }
+    })();
+    let _ = fs::remove_dir_all(&tmp);
+    result.map(|()| dest)
 }
 
 /// Members under `prefix`, with the prefix stripped.
