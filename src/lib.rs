@@ -9,6 +9,7 @@ pub mod benchmark;
 pub mod cli;
 pub mod emg;
 pub mod io;
+pub mod mirl;
 pub mod mjcf;
 pub mod models;
 pub mod muscle;

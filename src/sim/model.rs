@@ -131,6 +131,21 @@ impl Model {
         }
     }
 
+    /// The same model with another integration timestep (s), e.g. one that divides a
+    /// reference's frame period.
+    pub fn with_timestep(&self, timestep: f64) -> Model {
+        let mut raw = (*self.raw).clone();
+        // SAFETY: a field of the model's own options; the copy is ours alone.
+        unsafe {
+            raw.ffi_mut().opt.timestep = timestep;
+        }
+        Model {
+            raw: Arc::new(raw),
+            index: Arc::clone(&self.index),
+            label: self.label.clone(),
+        }
+    }
+
     /// A fresh `mjData` for this model (one per thread).
     pub fn make_data(&self) -> Data {
         Data::new(self.clone())

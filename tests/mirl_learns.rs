@@ -1,0 +1,163 @@
+//! Feature `rl`: PPO learns to track. On a synthetic planar leg (tests/data, six muscles, a
+//! fixed pelvis) following the hip and knee flexion of Schwartz et al. (2008)'s free-speed
+//! walk, a trained policy's joint tracking error must fall below half of a random policy's,
+//! measured in the same test, and below 0.1 rad RMS, within 400 updates (410 k steps).
+#![cfg(feature = "rl")]
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use musclebench::io::schwartz2008;
+use musclebench::mirl::env::SplitMix;
+use musclebench::mirl::ppo::{Ppo, PpoConfig};
+use musclebench::mirl::run::LoadedPolicy;
+use musclebench::mirl::{EnvOptions, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv};
+use musclebench::retarget::Reference;
+use musclebench::retarget::walk::Periodic;
+use musclebench::sim::Model;
+
+const CYCLE: usize = 100;
+/// The tracking bound (rad RMS over the hip and knee), about 5.7 degrees.
+const BOUND: f64 = 0.1;
+
+/// Two cycles of the recorded hip and knee flexion (Schwartz 2008, "Free" bin means) at 100
+/// frames per 1.1 s stride, on the leg model.
+fn leg_reference() -> Reference {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/synthetic_planar_leg.xml"
+    );
+    let model = Model::from_file(path).unwrap();
+    let data = schwartz2008::load().unwrap();
+    let bin = data.bins.iter().find(|b| b.name == "Free").unwrap();
+    let hip = Periodic::fit(&bin.angles["Hip Flex/Extension"]);
+    let knee = Periodic::fit(&bin.angles["Knee Flex/Extension"]);
+    let stride = 1.1;
+    let fps = CYCLE as f64 / stride;
+    let at = |k: usize| {
+        let p = (k % CYCLE) as f64 / CYCLE as f64;
+        vec![hip.at(p), knee.at(p).max(0.0)]
+    };
+    let frames = 2 * CYCLE;
+    let qpos: Vec<Vec<f64>> = (0..frames).map(at).collect();
+    let diff = |k: usize, d: usize| {
+        let (a, b) = (at(k + CYCLE - 1), at(k + 1));
+        (b[d] - a[d]) * fps / 2.0
+    };
+    let qvel: Vec<Vec<f64>> = (0..frames).map(|k| vec![diff(k, 0), diff(k, 1)]).collect();
+    Reference {
+        model,
+        fps,
+        cycle_frames: CYCLE,
+        qacc: vec![vec![0.0; 2]; frames],
+        qpos,
+        qvel,
+        speed: 0.0,
+        stride_time: stride,
+        site_rmse: BTreeMap::new(),
+        fit_site_rmse: 0.0,
+        ground_error: (0.0, 0.0),
+        fit_seconds_per_frame: 0.0,
+    }
+}
+
+/// Mean over whole-reference episodes (from frames 0, 50, 100) of the RMS joint error (rad).
+fn tracking_error(shared: &Arc<Shared>, policy: &mut dyn FnMut(&[f64], &mut [f64])) -> f64 {
+    let mut env = ImitationEnv::new(Arc::clone(shared), 11);
+    let (mut obs, mut u) = (vec![0.0; shared.obs_size], vec![0.0; shared.muscles.len()]);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for start in [0, 50, 100] {
+        env.reset_at(start, &mut obs).unwrap();
+        loop {
+            policy(&obs, &mut u);
+            let info = env.step(&u, &mut obs).unwrap();
+            assert!(!info.non_finite);
+            sum += info.joint_rms * info.joint_rms;
+            n += 1;
+            if info.terminated || info.truncated {
+                break;
+            }
+        }
+    }
+    (sum / n as f64).sqrt()
+}
+
+#[test]
+fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
+    let reference = leg_reference();
+    let options = EnvOptions::new(RewardConfig::paper(RewardKind::MuscleMimic));
+    let shared = Shared::new(reference, None, options).unwrap();
+    let mut g = SplitMix(5);
+    let random = tracking_error(&shared, &mut |_, u| {
+        u.iter_mut()
+            .for_each(|x| *x = (g.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    });
+
+    let mut env = VecEnv::new(Arc::clone(&shared), 16, 1).unwrap();
+    let config = PpoConfig {
+        steps_per_env: 64,
+        ..PpoConfig::default()
+    };
+    let mut ppo = Ppo::new(env.obs_size, env.action_size, config).unwrap();
+    let started = std::time::Instant::now();
+    // The best deterministic policy seen, checked every 20 updates of a fixed budget (the run is
+    // deterministic: seeded, one torch thread); it stops once under the bound.
+    let mut best = f64::INFINITY;
+    for _ in 0..400 {
+        let s = ppo.update(&mut env).unwrap();
+        assert_eq!(s.non_finite_episodes, 0);
+        if s.update.is_multiple_of(20) {
+            let now = tracking_error(&shared, &mut |o, u| ppo.act(o, u));
+            best = best.min(now);
+            eprintln!(
+                "update {} steps {} return {:.2} joint rms {now:.3} (random {random:.3}) {:.0} s",
+                s.update,
+                s.env_steps,
+                s.mean_return,
+                started.elapsed().as_secs_f64()
+            );
+            if best < BOUND && best < 0.5 * random {
+                break;
+            }
+        }
+    }
+    assert!(
+        best < BOUND && best < 0.5 * random,
+        "trained {best:.3} rad RMS against random {random:.3}"
+    );
+
+    // The TorchScript export computes what the trained networks compute, from raw
+    // observations; a saved checkpoint restores them exactly.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("policy.pt");
+    ppo.net.export(&ppo.normalizer, &file).unwrap();
+    let loaded = LoadedPolicy::load(&file).unwrap();
+    let weights = dir.path().join("checkpoint.safetensors");
+    ppo.net.save(&weights).unwrap();
+    let mut restored = Ppo::new(env.obs_size, env.action_size, PpoConfig::default()).unwrap();
+    restored.net.load(&weights).unwrap();
+    restored.normalizer = ppo.normalizer.clone();
+    let n = shared.muscles.len();
+    for row in env.obs.chunks(env.obs_size).take(4) {
+        let (mut a, mut b, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        ppo.act(row, &mut a);
+        loaded.act(row, &mut b).unwrap();
+        restored.act(row, &mut c);
+        for k in 0..n {
+            assert!(
+                (a[k] - b[k]).abs() < 1e-6,
+                "muscle {k}: {} vs {}",
+                a[k],
+                b[k]
+            );
+            assert_eq!(a[k], c[k]);
+        }
+    }
+    assert!(
+        loaded
+            .act(&env.obs[..env.obs_size - 1], &mut vec![0.0; n])
+            .is_err()
+    );
+    std::fs::write(&weights, b"not a checkpoint").unwrap();
+    assert!(restored.net.load(&weights).is_err());
+}
