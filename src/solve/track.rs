@@ -84,15 +84,18 @@ pub fn track(
     red.simulated_ground = true;
     let (nm, dt) = (red.muscles.len(), red.dt);
     let index = model.index();
+    // Whole MuJoCo steps per frame, no longer than the model's timestep, so the simulation
+    // keeps time with the reference (a rounded count of the model's own steps drifts by up to
+    // half a step per frame).
+    let substeps = (dt / model.timestep() - 1e-9).ceil().max(1.0) as usize;
+    let h = dt / substeps as f64;
     // The simulation runs on its own mjData; the QP's inverse dynamics on a scratch one.
     let sim_model = match pipeline {
-        Pipeline::Rigid => model.clone(),
-        Pipeline::Elastic => model.with_actuation_disabled(),
+        Pipeline::Rigid => model.with_timestep(h),
+        Pipeline::Elastic => model.with_timestep(h).with_actuation_disabled(),
     };
     let mut sim = sim_model.make_data();
     let mut scratch = model.make_data();
-    let substeps = ((dt / model.timestep()).round() as usize).max(1);
-    let h = dt / substeps as f64;
     // The fall criterion compares the root body's world height (z up) with the reference's.
     let root_body = index
         .joints
