@@ -502,14 +502,7 @@ mod index_tests {
     fn lookup_and_bounds_follow_the_sections() {
         for damped in [true, false] {
             let set = CurveSet::build(&CurveParams::default(), damped);
-            for c in [
-                &set.active_force_length,
-                &set.force_velocity,
-                &set.force_velocity_inverse,
-                &set.fiber_force_length,
-                &set.tendon_force_length,
-                &set.tendon_force_length_inverse,
-            ] {
+            for c in set.all() {
                 let n = c.sections.len();
                 let calc_index = |x: f64| {
                     c.sections
@@ -556,13 +549,11 @@ mod guess_tests {
         let mut worst: f64 = 0.0;
         for damped in [true, false] {
             let set = CurveSet::build(&CurveParams::default(), damped);
-            for c in [
-                &set.active_force_length,
-                &set.force_velocity,
-                &set.force_velocity_inverse,
-                &set.fiber_force_length,
-                &set.tendon_force_length,
-            ] {
+            // The tendon curve's inverse is left out: its first section starts where the
+            // tendon's slope is zero, so u(x) starts with an infinite slope and the cubic table
+            // is off by up to 6e-2 there; those evaluations take the Newton path instead.
+            let inverse = &set.tendon_force_length_inverse;
+            for c in set.all().into_iter().filter(|c| !std::ptr::eq(*c, inverse)) {
                 for s in &c.sections {
                     for i in 0..=4000 {
                         let x = s.x[0] + (s.x[5] - s.x[0]) * i as f64 / 4000.0;

@@ -248,6 +248,18 @@ pub struct CurveParams {
 }
 
 impl CurveSet {
+    /// The six curves, in field order.
+    pub fn all(&self) -> [&Curve; 6] {
+        [
+            &self.active_force_length,
+            &self.force_velocity,
+            &self.force_velocity_inverse,
+            &self.fiber_force_length,
+            &self.tendon_force_length,
+            &self.tendon_force_length_inverse,
+        ]
+    }
+
     pub fn build(params: &CurveParams, damped: bool) -> CurveSet {
         let mut fal = params.active_force_length;
         let mut fv = params.force_velocity;
