@@ -1,4 +1,4 @@
-//! Feature `rl`: PPO learns to track. On a synthetic planar leg (tests/data, six muscles, a
+//! Feature `rl`: PPO and SAC learn to track. On a synthetic planar leg (tests/data, six muscles, a
 //! fixed pelvis) following the hip and knee flexion of Schwartz et al. (2008)'s free-speed
 //! walk, a trained policy's joint tracking error must fall below half of a random policy's,
 //! measured in the same test, and below 0.1 rad RMS, within 400 updates (410 k steps).
@@ -11,12 +11,17 @@ use musclebench::io::schwartz2008;
 use musclebench::mirl::env::SplitMix;
 use musclebench::mirl::ppo::{Ppo, PpoConfig};
 use musclebench::mirl::run::LoadedPolicy;
+use musclebench::mirl::sac::{Sac, SacConfig};
 use musclebench::mirl::{EnvOptions, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv};
 use musclebench::retarget::Reference;
 use musclebench::retarget::walk::Periodic;
 use musclebench::sim::Model;
 
 const CYCLE: usize = 100;
+
+/// Torch's random generator and thread count are global: the two trainings run one at a time,
+/// so each repeats bit for bit.
+static TORCH: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// The tracking bound (rad RMS over the hip and knee), about 5.7 degrees.
 const BOUND: f64 = 0.1;
 
@@ -84,6 +89,7 @@ fn tracking_error(shared: &Arc<Shared>, policy: &mut dyn FnMut(&[f64], &mut [f64
 
 #[test]
 fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
+    let _torch = TORCH.lock().unwrap_or_else(|e| e.into_inner());
     let reference = leg_reference();
     let options = EnvOptions::new(RewardConfig::paper(RewardKind::MuscleMimic));
     let shared = Shared::new(reference, None, options).unwrap();
@@ -160,4 +166,43 @@ fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
     );
     std::fs::write(&weights, b"not a checkpoint").unwrap();
     assert!(restored.net.load(&weights).is_err());
+}
+
+#[test]
+fn sac_learns_to_track_a_recorded_hip_and_knee_cycle() {
+    let _torch = TORCH.lock().unwrap_or_else(|e| e.into_inner());
+    let reference = leg_reference();
+    let options = EnvOptions::new(RewardConfig::paper(RewardKind::MuscleMimic));
+    let shared = Shared::new(reference, None, options).unwrap();
+    let mut g = SplitMix(5);
+    let random = tracking_error(&shared, &mut |_, u| {
+        u.iter_mut()
+            .for_each(|x| *x = (g.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    });
+    let mut env = VecEnv::new(Arc::clone(&shared), 8, 1).unwrap();
+    let mut sac = Sac::new(env.obs_size, env.action_size, SacConfig::default()).unwrap();
+    let started = std::time::Instant::now();
+    let mut best = f64::INFINITY;
+    // A fixed budget of 1,500 updates (8 environments x 8 steps each, 32 gradient steps).
+    for _ in 0..1500 {
+        let s = sac.update(&mut env).unwrap();
+        assert_eq!(s.non_finite_episodes, 0);
+        if s.update.is_multiple_of(100) {
+            let now = tracking_error(&shared, &mut |o, u| sac.act(o, u));
+            best = best.min(now);
+            eprintln!(
+                "SAC update {} steps {} joint rms {now:.3} (random {random:.3}) {:.0} s",
+                s.update,
+                s.env_steps,
+                started.elapsed().as_secs_f64()
+            );
+            if best < BOUND && best < 0.5 * random {
+                break;
+            }
+        }
+    }
+    assert!(
+        best < BOUND && best < 0.5 * random,
+        "SAC: {best:.3} rad RMS against random {random:.3}"
+    );
 }

@@ -39,7 +39,7 @@ enum Command {
         /// TOML overriding the reward's terms (src/mirl/rewards.toml has the paper's).
         #[arg(long)]
         reward_config: Option<PathBuf>,
-        /// ppo (sac is not built yet).
+        /// ppo or sac.
         #[arg(long, default_value = "ppo")]
         algo: String,
         /// Millard elastic tendons instead of MuJoCo's rigid ones.
@@ -128,8 +128,8 @@ fn main() -> ExitCode {
             let last = history.last();
             eprintln!(
                 "trained {} updates ({} environment steps); last mean return {:.2}, joint error \
-                 {:.2} deg; wrote {}/{{checkpoint.safetensors, checkpoint.json, policy.pt, \
-                 training.csv, training.svg, run.json}}",
+                 {:.2} deg; wrote {}/ (checkpoint.json and weights, policy.pt, training.csv, \
+                 training.svg, run.json)",
                 history.len(),
                 last.map(|s| s.env_steps).unwrap_or(0),
                 last.map(|s| s.mean_return).unwrap_or(f64::NAN),

@@ -7,8 +7,8 @@
 //! - `reward`: both reward structures, coefficients from TOML;
 //! - `env`: one environment (observation, step, termination, reference state initialisation);
 //! - `vec_env`: many environments stepped with rayon, bit-identical for any thread count;
-//! - `policy`, `ppo` (feature `rl`, on tch/libtorch): networks, normaliser, checkpoints,
-//!   TorchScript export, and PPO.
+//! - `policy`, `ppo`, `sac`, `run` (feature `rl`, on tch/libtorch): networks, normaliser,
+//!   checkpoints, TorchScript export, PPO, SAC, and the `mirl` command's runs and rollouts.
 
 mod elastic;
 pub mod env;
@@ -20,6 +20,8 @@ pub mod reference;
 pub mod reward;
 #[cfg(feature = "rl")]
 pub mod run;
+#[cfg(feature = "rl")]
+pub mod sac;
 pub mod sites;
 pub mod vec_env;
 

@@ -185,23 +185,26 @@ impl ActorCritic {
                 ]
             })
             .map_err(|e| MirlError::Invalid(format!("tracing the policy: {e}")))
-            .and_then(|module| {
-                let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-                let tmp = path.with_file_name(format!(
-                    ".{}.tmp-{}",
-                    name.unwrap_or_default(),
-                    std::process::id()
-                ));
-                let err = |e: &dyn std::fmt::Display| {
-                    let _ = std::fs::remove_file(&tmp);
-                    MirlError::Invalid(format!("{}: {e}", path.display()))
-                };
-                module.save(&tmp).map_err(|e| err(&e))?;
-                std::fs::rename(&tmp, path).map_err(|e| err(&e))
-            });
+            .and_then(|module| save_module(&module, path));
         self.vs.unfreeze();
         saved
     }
+}
+
+/// Saves a TorchScript module to a temporary sibling, then renames it into place.
+pub fn save_module(module: &tch::CModule, path: &Path) -> Result<(), MirlError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(
+        ".{}.tmp-{}",
+        name.unwrap_or_default(),
+        std::process::id()
+    ));
+    let err = |e: &dyn std::fmt::Display| {
+        let _ = std::fs::remove_file(&tmp);
+        MirlError::Invalid(format!("{}: {e}", path.display()))
+    };
+    module.save(&tmp).map_err(|e| err(&e))?;
+    std::fs::rename(&tmp, path).map_err(|e| err(&e))
 }
 
 /// Excitations from actions: u = clamp((a + 1) / 2, 0, 1).

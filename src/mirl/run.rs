@@ -2,7 +2,9 @@
 //! rollout along a reference.
 //!
 //! A run folder holds `run.json` (model, reference, reward, algorithm, options),
-//! `checkpoint.safetensors` and `checkpoint.json` (weights; normaliser, update and step counts),
+//! `checkpoint.json` (normaliser, update and step counts, sizes) with the weights
+//! (`checkpoint.safetensors` for PPO; `sac.{actor,critics,targets,alpha}.safetensors` for SAC,
+//! whose replay buffer is not kept),
 //! `policy.pt` (TorchScript: raw observation -> excitations), `training.csv` (one row per
 //! update) and `training.svg` (episode return and tracking error against environment steps).
 //! Every file is written to a temporary sibling, then renamed.
@@ -15,6 +17,7 @@ use tch::{Kind, Tensor};
 use super::MirlError;
 use super::policy::Normalizer;
 use super::ppo::{Ppo, PpoConfig, UpdateStats};
+use super::sac::{Sac, SacConfig};
 use super::{EnvOptions, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv};
 use crate::io::write_atomic;
 use crate::sim::Model;
@@ -31,6 +34,12 @@ pub struct TrainSpec {
     pub envs: usize,
     pub updates: usize,
     pub ppo: PpoConfig,
+}
+
+/// The algorithm of a run.
+enum Learner {
+    Ppo(Box<Ppo>),
+    Sac(Box<Sac>),
 }
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -82,14 +91,14 @@ pub fn train(
     resume: bool,
     progress: &mut dyn FnMut(&UpdateStats),
 ) -> Result<Vec<UpdateStats>, MirlError> {
-    if spec.algo != "ppo" {
+    if spec.algo != "ppo" && spec.algo != "sac" {
         return Err(MirlError::Invalid(format!(
-            "algorithm `{}` is not built yet (PPO is; SAC is tracked in issue #8)",
+            "unknown algorithm `{}` (ppo or sac)",
             spec.algo
         )));
     }
-    let checkpoint = dir.join("checkpoint.safetensors");
-    if checkpoint.exists() && !resume {
+    let meta_path = dir.join("checkpoint.json");
+    if meta_path.exists() && !resume {
         return Err(MirlError::Invalid(format!(
             "{} already holds a run; pass --resume to continue it, or choose another --out",
             dir.display()
@@ -98,10 +107,22 @@ pub fn train(
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let shared = shared_for(spec)?;
     let mut env = VecEnv::new(Arc::clone(&shared), spec.envs, spec.ppo.seed)?;
-    let mut ppo = Ppo::new(env.obs_size, env.action_size, spec.ppo.clone())?;
+    let mut learner = if spec.algo == "sac" {
+        let config = SacConfig {
+            seed: spec.ppo.seed,
+            ..SacConfig::default()
+        };
+        Learner::Sac(Box::new(Sac::new(env.obs_size, env.action_size, config)?))
+    } else {
+        Learner::Ppo(Box::new(Ppo::new(
+            env.obs_size,
+            env.action_size,
+            spec.ppo.clone(),
+        )?))
+    };
+    let checkpoint = dir.join("checkpoint.safetensors");
     let mut history = Vec::new();
-    if resume && checkpoint.exists() {
-        let meta_path = dir.join("checkpoint.json");
+    if resume && meta_path.exists() {
         let text = std::fs::read_to_string(&meta_path).map_err(io(&meta_path))?;
         let meta: CheckpointMeta = serde_json::from_str(&text).map_err(|e| {
             MirlError::Invalid(format!(
@@ -120,32 +141,54 @@ pub fn train(
                 env.action_size
             )));
         }
-        ppo.net.load(&checkpoint)?;
-        (ppo.normalizer, ppo.updates, ppo.env_steps) =
-            (meta.normalizer, meta.updates, meta.env_steps);
+        match &mut learner {
+            Learner::Ppo(p) => {
+                p.net.load(&checkpoint)?;
+                (p.normalizer, p.updates, p.env_steps) =
+                    (meta.normalizer, meta.updates, meta.env_steps);
+            }
+            Learner::Sac(s) => {
+                s.load(dir)?;
+                (s.normalizer, s.updates, s.env_steps) =
+                    (meta.normalizer, meta.updates, meta.env_steps);
+            }
+        }
     }
     let spec_json = serde_json::to_string_pretty(spec).expect("serialisable");
     write(&dir.join("run.json"), spec_json.as_bytes())?;
     for _ in 0..spec.updates {
-        let s = ppo.update(&mut env)?;
+        let s = match &mut learner {
+            Learner::Ppo(p) => p.update(&mut env)?,
+            Learner::Sac(s) => s.update(&mut env)?,
+        };
         progress(&s);
         history.push(s);
     }
-    ppo.net.save(&checkpoint)?;
+    let (normalizer, updates, env_steps) = match &mut learner {
+        Learner::Ppo(p) => {
+            p.net.save(&checkpoint)?;
+            p.net.export(&p.normalizer, &dir.join("policy.pt"))?;
+            (p.normalizer.clone(), p.updates, p.env_steps)
+        }
+        Learner::Sac(s) => {
+            s.save(dir)?;
+            s.export(&dir.join("policy.pt"))?;
+            (s.normalizer.clone(), s.updates, s.env_steps)
+        }
+    };
     let meta = CheckpointMeta {
-        normalizer: ppo.normalizer.clone(),
-        updates: ppo.updates,
-        env_steps: ppo.env_steps,
+        normalizer,
+        updates,
+        env_steps,
         obs_size: env.obs_size,
         action_size: env.action_size,
     };
     write(
-        &dir.join("checkpoint.json"),
+        &meta_path,
         serde_json::to_string(&meta)
             .expect("serialisable")
             .as_bytes(),
     )?;
-    ppo.net.export(&ppo.normalizer, &dir.join("policy.pt"))?;
     append_csv(&dir.join("training.csv"), &history)?;
     let all = read_history(&dir.join("training.csv"))?;
     write(&dir.join("training.svg"), curve_svg(&all).as_bytes())?;
