@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use musclebench::io::schwartz2008;
 use musclebench::mirl::env::SplitMix;
-use musclebench::mirl::ppo::{Ppo, PpoConfig};
+use musclebench::mirl::ppo::{Ppo, PpoConfig, UpdateStats};
 use musclebench::mirl::run::LoadedPolicy;
 use musclebench::mirl::sac::{Sac, SacConfig};
 use musclebench::mirl::{EnvOptions, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv};
@@ -87,39 +87,66 @@ fn tracking_error(shared: &Arc<Shared>, policy: &mut dyn FnMut(&[f64], &mut [f64
     (sum / n as f64).sqrt()
 }
 
-#[test]
-fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
-    let _torch = TORCH.lock().unwrap_or_else(|e| e.into_inner());
-    let reference = leg_reference();
+/// A learner under test.
+trait Learner {
+    fn update(&mut self, env: &mut VecEnv) -> UpdateStats;
+    fn act(&self, obs: &[f64], out: &mut [f64]);
+}
+
+impl Learner for Ppo {
+    fn update(&mut self, env: &mut VecEnv) -> UpdateStats {
+        Ppo::update(self, env).unwrap()
+    }
+    fn act(&self, obs: &[f64], out: &mut [f64]) {
+        Ppo::act(self, obs, out)
+    }
+}
+
+impl Learner for Sac {
+    fn update(&mut self, env: &mut VecEnv) -> UpdateStats {
+        Sac::update(self, env).unwrap()
+    }
+    fn act(&self, obs: &[f64], out: &mut [f64]) {
+        Sac::act(self, obs, out)
+    }
+}
+
+/// The leg's environments, and a random policy's tracking error on them.
+fn leg() -> (Arc<Shared>, f64) {
     let options = EnvOptions::new(RewardConfig::paper(RewardKind::MuscleMimic));
-    let shared = Shared::new(reference, None, options).unwrap();
+    let shared = Shared::new(leg_reference(), None, options).unwrap();
     let mut g = SplitMix(5);
     let random = tracking_error(&shared, &mut |_, u| {
         u.iter_mut()
             .for_each(|x| *x = (g.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
     });
+    (shared, random)
+}
 
-    let mut env = VecEnv::new(Arc::clone(&shared), 16, 1).unwrap();
-    let config = PpoConfig {
-        steps_per_env: 64,
-        ..PpoConfig::default()
-    };
-    let mut ppo = Ppo::new(env.obs_size, env.action_size, config).unwrap();
+/// Trains for at most `updates`, checking the deterministic policy every `every` updates
+/// (the run is deterministic: seeded, one torch thread), and stops once it is under the
+/// bound; asserts the best policy seen is.
+fn train_until_bound(
+    name: &str,
+    shared: &Arc<Shared>,
+    random: f64,
+    learner: &mut dyn Learner,
+    env: &mut VecEnv,
+    updates: usize,
+    every: usize,
+) {
     let started = std::time::Instant::now();
-    // The best deterministic policy seen, checked every 20 updates of a fixed budget (the run is
-    // deterministic: seeded, one torch thread); it stops once under the bound.
     let mut best = f64::INFINITY;
-    for _ in 0..400 {
-        let s = ppo.update(&mut env).unwrap();
+    for _ in 0..updates {
+        let s = learner.update(env);
         assert_eq!(s.non_finite_episodes, 0);
-        if s.update.is_multiple_of(20) {
-            let now = tracking_error(&shared, &mut |o, u| ppo.act(o, u));
+        if s.update.is_multiple_of(every) {
+            let now = tracking_error(shared, &mut |o, u| learner.act(o, u));
             best = best.min(now);
             eprintln!(
-                "update {} steps {} return {:.2} joint rms {now:.3} (random {random:.3}) {:.0} s",
+                "{name} update {} steps {} joint rms {now:.3} (random {random:.3}) {:.0} s",
                 s.update,
                 s.env_steps,
-                s.mean_return,
                 started.elapsed().as_secs_f64()
             );
             if best < BOUND && best < 0.5 * random {
@@ -129,8 +156,21 @@ fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
     }
     assert!(
         best < BOUND && best < 0.5 * random,
-        "trained {best:.3} rad RMS against random {random:.3}"
+        "{name}: {best:.3} rad RMS against random {random:.3}"
     );
+}
+
+#[test]
+fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
+    let _torch = TORCH.lock().unwrap_or_else(|e| e.into_inner());
+    let (shared, random) = leg();
+    let mut env = VecEnv::new(Arc::clone(&shared), 16, 1).unwrap();
+    let config = PpoConfig {
+        steps_per_env: 64,
+        ..PpoConfig::default()
+    };
+    let mut ppo = Ppo::new(env.obs_size, env.action_size, config).unwrap();
+    train_until_bound("PPO", &shared, random, &mut ppo, &mut env, 400, 20);
 
     // The TorchScript export computes what the trained networks compute, from raw
     // observations; a saved checkpoint restores them exactly.
@@ -171,38 +211,9 @@ fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
 #[test]
 fn sac_learns_to_track_a_recorded_hip_and_knee_cycle() {
     let _torch = TORCH.lock().unwrap_or_else(|e| e.into_inner());
-    let reference = leg_reference();
-    let options = EnvOptions::new(RewardConfig::paper(RewardKind::MuscleMimic));
-    let shared = Shared::new(reference, None, options).unwrap();
-    let mut g = SplitMix(5);
-    let random = tracking_error(&shared, &mut |_, u| {
-        u.iter_mut()
-            .for_each(|x| *x = (g.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-    });
+    let (shared, random) = leg();
     let mut env = VecEnv::new(Arc::clone(&shared), 8, 1).unwrap();
     let mut sac = Sac::new(env.obs_size, env.action_size, SacConfig::default()).unwrap();
-    let started = std::time::Instant::now();
-    let mut best = f64::INFINITY;
-    // A fixed budget of 1,500 updates (8 environments x 8 steps each, 32 gradient steps).
-    for _ in 0..1500 {
-        let s = sac.update(&mut env).unwrap();
-        assert_eq!(s.non_finite_episodes, 0);
-        if s.update.is_multiple_of(100) {
-            let now = tracking_error(&shared, &mut |o, u| sac.act(o, u));
-            best = best.min(now);
-            eprintln!(
-                "SAC update {} steps {} joint rms {now:.3} (random {random:.3}) {:.0} s",
-                s.update,
-                s.env_steps,
-                started.elapsed().as_secs_f64()
-            );
-            if best < BOUND && best < 0.5 * random {
-                break;
-            }
-        }
-    }
-    assert!(
-        best < BOUND && best < 0.5 * random,
-        "SAC: {best:.3} rad RMS against random {random:.3}"
-    );
+    // 8 environments x 8 steps and 32 gradient steps per update.
+    train_until_bound("SAC", &shared, random, &mut sac, &mut env, 1500, 100);
 }

@@ -77,7 +77,14 @@ pub struct ActorCritic {
     pub action_size: i64,
 }
 
-fn mlp(p: nn::Path, input: i64, output: i64, last_gain: f64) -> nn::Sequential {
+/// HIDDEN-wide layers with `activation` between them, then a linear output layer.
+pub fn mlp(
+    p: nn::Path,
+    input: i64,
+    output: i64,
+    activation: fn(&Tensor) -> Tensor,
+    last: nn::LinearConfig,
+) -> nn::Sequential {
     let mut s = nn::seq();
     let mut width = input;
     for (k, &h) in HIDDEN.iter().enumerate() {
@@ -88,10 +95,17 @@ fn mlp(p: nn::Path, input: i64, output: i64, last_gain: f64) -> nn::Sequential {
                 h,
                 Default::default(),
             ))
-            .add_fn(|x| x.tanh());
+            .add_fn(activation);
         width = h;
     }
-    let cfg = nn::LinearConfig {
+    s.add(nn::linear(&p / "out", width, output, last))
+}
+
+/// A tanh network whose output layer starts at N(0, gain^2 / width) (small for the policy's
+/// mean, so it starts near the middle of the excitation range).
+fn tanh_mlp(p: nn::Path, input: i64, output: i64, last_gain: f64) -> nn::Sequential {
+    let width = *HIDDEN.last().expect("hidden layers");
+    let last = nn::LinearConfig {
         ws_init: nn::Init::Randn {
             mean: 0.0,
             stdev: last_gain / (width as f64).sqrt(),
@@ -99,15 +113,15 @@ fn mlp(p: nn::Path, input: i64, output: i64, last_gain: f64) -> nn::Sequential {
         bs_init: Some(nn::Init::Const(0.0)),
         bias: true,
     };
-    s.add(nn::linear(&p / "out", width, output, cfg))
+    mlp(p, input, output, |x| x.tanh(), last)
 }
 
 impl ActorCritic {
     pub fn new(obs_size: usize, action_size: usize, init_log_std: f64) -> ActorCritic {
         let vs = nn::VarStore::new(Device::Cpu);
         let (o, a) = (obs_size as i64, action_size as i64);
-        let actor = mlp(vs.root() / "actor", o, a, 0.01);
-        let critic = mlp(vs.root() / "critic", o, 1, 1.0);
+        let actor = tanh_mlp(vs.root() / "actor", o, a, 0.01);
+        let critic = tanh_mlp(vs.root() / "critic", o, 1, 1.0);
         let log_std = vs
             .root()
             .var("log_std", &[a], nn::Init::Const(init_log_std));

@@ -64,6 +64,37 @@ pub struct UpdateStats {
     pub seconds: f64,
 }
 
+impl UpdateStats {
+    /// Means over the episodes that ended (NaN where none did); losses NaN, non-finite count 0.
+    pub fn summarise(
+        update: usize,
+        env_steps: usize,
+        ended: &[EpisodeStats],
+        started: std::time::Instant,
+    ) -> UpdateStats {
+        let mean_of = |f: &dyn Fn(&EpisodeStats) -> f64| {
+            if ended.is_empty() {
+                f64::NAN
+            } else {
+                ended.iter().map(f).sum::<f64>() / ended.len() as f64
+            }
+        };
+        UpdateStats {
+            update,
+            env_steps,
+            episodes: ended.len(),
+            mean_return: mean_of(&|s| s.episode_return),
+            mean_length: mean_of(&|s| s.length as f64),
+            mean_site_error: mean_of(&|s| s.site_error),
+            mean_joint_rms: mean_of(&|s| s.joint_rms),
+            non_finite_episodes: 0,
+            policy_loss: f64::NAN,
+            value_loss: f64::NAN,
+            seconds: started.elapsed().as_secs_f64(),
+        }
+    }
+}
+
 pub struct Ppo {
     pub net: ActorCritic,
     pub normalizer: Normalizer,
@@ -208,26 +239,9 @@ impl Ppo {
         }
         self.updates += 1;
         self.env_steps += t * n;
-        let e = ended.len().max(1) as f64;
-        let mean_of = |f: &dyn Fn(&EpisodeStats) -> f64| {
-            if ended.is_empty() {
-                f64::NAN
-            } else {
-                ended.iter().map(f).sum::<f64>() / e
-            }
-        };
-        Ok(UpdateStats {
-            update: self.updates,
-            env_steps: self.env_steps,
-            episodes: ended.len(),
-            mean_return: mean_of(&|s| s.episode_return),
-            mean_length: mean_of(&|s| s.length as f64),
-            mean_site_error: mean_of(&|s| s.site_error),
-            mean_joint_rms: mean_of(&|s| s.joint_rms),
-            non_finite_episodes: env.non_finite_episodes - non_finite_before,
-            policy_loss: pl / count,
-            value_loss: vl / count,
-            seconds: started.elapsed().as_secs_f64(),
-        })
+        let mut stats = UpdateStats::summarise(self.updates, self.env_steps, &ended, started);
+        stats.non_finite_episodes = env.non_finite_episodes - non_finite_before;
+        (stats.policy_loss, stats.value_loss) = (pl / count, vl / count);
+        Ok(stats)
     }
 }

@@ -8,7 +8,7 @@
 use tch::{Device, Kind, Tensor, nn, nn::Module, nn::OptimizerConfig};
 
 use super::MirlError;
-use super::policy::{HIDDEN, Normalizer, excitations};
+use super::policy::{Normalizer, excitations};
 use super::ppo::UpdateStats;
 use super::vec_env::{EpisodeStats, VecEnv};
 
@@ -44,20 +44,7 @@ impl Default for SacConfig {
 }
 
 fn mlp(p: nn::Path, input: i64, output: i64) -> nn::Sequential {
-    let mut s = nn::seq();
-    let mut width = input;
-    for (k, &h) in HIDDEN.iter().enumerate() {
-        s = s
-            .add(nn::linear(
-                &p / format!("l{k}"),
-                width,
-                h,
-                Default::default(),
-            ))
-            .add_fn(|x| x.relu());
-        width = h;
-    }
-    s.add(nn::linear(&p / "out", width, output, Default::default()))
+    super::policy::mlp(p, input, output, |x| x.relu(), Default::default())
 }
 
 struct Critics {
@@ -379,26 +366,8 @@ impl Sac {
             }
         }
         self.updates += 1;
-        let e = ended.len().max(1) as f64;
-        let mean_of = |f: &dyn Fn(&EpisodeStats) -> f64| {
-            if ended.is_empty() {
-                f64::NAN
-            } else {
-                ended.iter().map(f).sum::<f64>() / e
-            }
-        };
-        Ok(UpdateStats {
-            update: self.updates,
-            env_steps: self.env_steps,
-            episodes: ended.len(),
-            mean_return: mean_of(&|s| s.episode_return),
-            mean_length: mean_of(&|s| s.length as f64),
-            mean_site_error: mean_of(&|s| s.site_error),
-            mean_joint_rms: mean_of(&|s| s.joint_rms),
-            non_finite_episodes: env.non_finite_episodes - non_finite_before,
-            policy_loss: f64::NAN,
-            value_loss: f64::NAN,
-            seconds: started.elapsed().as_secs_f64(),
-        })
+        let mut stats = UpdateStats::summarise(self.updates, self.env_steps, &ended, started);
+        stats.non_finite_episodes = env.non_finite_episodes - non_finite_before;
+        Ok(stats)
     }
 }
