@@ -263,3 +263,22 @@ fn reward_files_override_terms_and_name_their_mistakes() {
         .to_string();
     assert!(e.contains("bad.toml") && e.contains("position"), "{e}");
 }
+
+/// A trajectory `.npz` of one model read onto another: refused, naming the file and the first
+/// joint that differs; read onto its own model it gives back the reference's frames.
+#[test]
+fn a_reference_of_another_model_is_refused() {
+    let reference = walk();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("walk_2d.npz");
+    retarget::npz::write_npz(std::slice::from_ref(&reference), &path, false).unwrap();
+    let own = musclebench::mirl::reference::read_npz(&path, &reference.model, 0).unwrap();
+    assert_eq!(own.qpos.len(), reference.qpos.len());
+    assert!((own.qpos[10][2] - reference.qpos[10][2]).abs() < 1e-6); // stored as f32
+    let other = Model::from_file(models::resolve("mm240-3d").unwrap()).unwrap();
+    let e = musclebench::mirl::reference::read_npz(&path, &other, 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("walk_2d.npz") && e.contains("joint 0"), "{e}");
+    assert!(musclebench::mirl::reference::read_npz(&path, &reference.model, 1).is_err());
+}
