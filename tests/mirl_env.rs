@@ -282,3 +282,50 @@ fn a_reference_of_another_model_is_refused() {
     assert!(e.contains("walk_2d.npz") && e.contains("joint 0"), "{e}");
     assert!(musclebench::mirl::reference::read_npz(&path, &reference.model, 1).is_err());
 }
+
+/// After a step the observation describes the new state: the feet's contact forces are the
+/// ones libmujoco's forward pass gives at that state (mj_step leaves its contact forces at the
+/// state it integrated from; kinematics alone makes new contacts without forces, read back as
+/// garbage or NaN).
+#[test]
+fn observed_contact_forces_are_those_of_the_new_state() {
+    let reference = walk();
+    let sh = shared(&reference, RewardKind::MuscleMimic, false);
+    let mut env = ImitationEnv::new(Arc::clone(&sh), 0);
+    let mut obs = vec![0.0; sh.obs_size];
+    env.reset_at(0, &mut obs).unwrap();
+    let nm = sh.muscles.len();
+    let u = vec![0.05; nm];
+    let weight = sh.model.total_mass() * 9.81;
+    let mut ctrl = vec![0.0; sh.model.nu()];
+    for &a in &sh.muscles {
+        ctrl[a] = 0.05;
+    }
+    let mut loaded = 0;
+    for frame in 1..=12 {
+        let info = env.step(&u, &mut obs).unwrap();
+        assert!(!info.terminated, "frame {frame}");
+        let d = env.data();
+        let mut fresh = sh.model.make_data();
+        fresh.set_state(d.qpos(), d.qvel()).unwrap();
+        fresh.set_act(d.act()).unwrap();
+        fresh.set_ctrl(&ctrl).unwrap();
+        fresh.forward();
+        let mut want = vec![0.0; sh.feet.len()];
+        fresh.contact_force_on(&sh.feet, &mut want);
+        let at = sh.muscle_offset() + 4 * nm;
+        for (k, w) in want.iter().enumerate() {
+            let got = obs[at + k] * weight;
+            // The constraint solver's warm start differs: agreement to its tolerance.
+            assert!(
+                (got - w).abs() < 1e-6 * weight,
+                "frame {frame} foot {k}: observed {got} N, libmujoco {w} N"
+            );
+            loaded += usize::from(*w > 0.05 * weight);
+        }
+    }
+    assert!(
+        loaded > 0,
+        "no foot carried load: the comparison saw only zeros"
+    );
+}

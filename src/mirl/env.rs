@@ -311,6 +311,21 @@ impl ImitationEnv {
         &self.data
     }
 
+    /// The muscles' activations now, in action order (MuJoCo's activation states, or the
+    /// Millard muscles' for `elastic`; a muscle without an activation state gives its
+    /// excitation).
+    pub fn activations(&self, out: &mut [f64]) {
+        let shared = &self.shared;
+        for (m, o) in out.iter_mut().enumerate() {
+            *o = match &self.elastic {
+                Some(e) => e.activation[m],
+                None => shared.act_index[m]
+                    .map(|i| self.data.act()[i])
+                    .unwrap_or(self.u[m]),
+            };
+        }
+    }
+
     /// Reference state initialisation at a uniformly drawn frame (not the last).
     pub fn reset(&mut self, obs: &mut [f64]) -> Result<(), MirlError> {
         let frame = self.rng.below(self.shared.frames() - 1);
@@ -407,7 +422,10 @@ impl ImitationEnv {
                 ..StepInfo::default()
             });
         }
-        self.data.kinematics();
+        // mj_step leaves the derived quantities (contact and actuator forces) at the state it
+        // integrated from, and kinematics alone makes the new state's contacts without their
+        // forces: a forward pass at the new state observes what the state is.
+        self.data.forward();
         let mut info = self.evaluate();
         let o = &shared.options;
         let (p, r) = (
