@@ -118,7 +118,7 @@ fn tanh_mlp(p: nn::Path, input: i64, output: i64, last_gain: f64) -> nn::Sequent
 
 impl ActorCritic {
     pub fn new(obs_size: usize, action_size: usize, init_log_std: f64) -> ActorCritic {
-        let vs = nn::VarStore::new(Device::Cpu);
+        let vs = nn::VarStore::new(device());
         let (o, a) = (obs_size as i64, action_size as i64);
         let actor = tanh_mlp(vs.root() / "actor", o, a, 0.01);
         let critic = tanh_mlp(vs.root() / "critic", o, 1, 1.0);
@@ -184,25 +184,60 @@ impl ActorCritic {
                 .map(|v| (v + 1e-8).sqrt())
                 .collect::<Vec<_>>()),
         );
-        let example = Tensor::zeros([1, self.obs_size], (Kind::Float, Device::Cpu));
-        // The tracer takes weights as constants only when they do not require gradients, and
-        // the module shares their storage: it is saved before they are unfrozen.
-        self.vs.freeze();
-        let saved =
-            tch::CModule::create_by_tracing("MusclebenchPolicy", "forward", &[example], &mut |x| {
-                let n = ((&x[0] - &mean) / &std).clamp(-OBS_CLIP, OBS_CLIP);
-                vec![
-                    self.mean(&n)
-                        .g_add_scalar(1.0)
-                        .g_mul_scalar(0.5)
-                        .clamp(0.0, 1.0),
-                ]
-            })
-            .map_err(|e| MirlError::Invalid(format!("tracing the policy: {e}")))
-            .and_then(|module| save_module(&module, path));
-        self.vs.unfreeze();
-        saved
+        let (actor, obs_size) = (&self.actor, self.obs_size);
+        export_on_cpu(&mut self.vs, obs_size, path, &mut |x| {
+            let n = ((x - &mean) / &std).clamp(-OBS_CLIP, OBS_CLIP);
+            actor
+                .forward(&n)
+                .g_add_scalar(1.0)
+                .g_mul_scalar(0.5)
+                .clamp(0.0, 1.0)
+        })
     }
+}
+
+/// Where the networks train: the GPU when libtorch was built with CUDA and one is present,
+/// unless `MUSCLEBENCH_DEVICE=cpu`. The provisioned libtorch is CPU-only (docs/mirl.md).
+pub fn device() -> Device {
+    if std::env::var("MUSCLEBENCH_DEVICE").as_deref() == Ok("cpu") {
+        Device::Cpu
+    } else {
+        Device::cuda_if_available()
+    }
+}
+
+/// Host floats as a tensor of `shape` on `device`.
+pub fn tensor(v: &[f32], shape: &[i64], device: Device) -> Tensor {
+    Tensor::from_slice(v).reshape(shape).to_device(device)
+}
+
+/// A float tensor's values, on the host.
+pub fn values(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(t.to_device(Device::Cpu).flatten(0, -1)).expect("float tensor")
+}
+
+/// Traces `f` with the variables of `vs` on the CPU (frozen, so the tracer takes them as
+/// constants), so the saved policy runs without a GPU; then puts them back where they were.
+pub fn export_on_cpu(
+    vs: &mut nn::VarStore,
+    obs_size: i64,
+    path: &Path,
+    f: &mut dyn FnMut(&Tensor) -> Tensor,
+) -> Result<(), MirlError> {
+    let device = vs.device();
+    vs.set_device(Device::Cpu);
+    let example = Tensor::zeros([1, obs_size], (Kind::Float, Device::Cpu));
+    // The module shares the weights' storage: it is saved before they are unfrozen.
+    vs.freeze();
+    let saved =
+        tch::CModule::create_by_tracing("MusclebenchPolicy", "forward", &[example], &mut |x| {
+            vec![f(&x[0])]
+        })
+        .map_err(|e| MirlError::Invalid(format!("tracing the policy: {e}")))
+        .and_then(|module| save_module(&module, path));
+    vs.unfreeze();
+    vs.set_device(device);
+    saved
 }
 
 /// Saves a TorchScript module to a temporary sibling, then renames it into place.

@@ -4,10 +4,10 @@
 //! musclemimic.md) at a CPU-sized batch. A truncated episode (the reference's end) bootstraps
 //! from the value of the state it ended in; a terminated one does not.
 
-use tch::{Device, Kind, Tensor, nn, nn::OptimizerConfig};
+use tch::{Kind, Tensor, nn, nn::OptimizerConfig};
 
 use super::MirlError;
-use super::policy::{ActorCritic, Normalizer, excitations};
+use super::policy::{ActorCritic, Normalizer, excitations, tensor, values};
 use super::vec_env::{EpisodeStats, VecEnv};
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -104,14 +104,6 @@ pub struct Ppo {
     pub env_steps: usize,
 }
 
-fn tensor(v: &[f32], shape: &[i64]) -> Tensor {
-    Tensor::from_slice(v).reshape(shape)
-}
-
-fn values(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.flatten(0, -1)).expect("float tensor")
-}
-
 impl Ppo {
     pub fn new(obs_size: usize, action_size: usize, config: PpoConfig) -> Result<Ppo, MirlError> {
         tch::manual_seed(config.seed as i64);
@@ -138,9 +130,11 @@ impl Ppo {
         let mut n = vec![0f32; obs.len()];
         self.normalizer.apply(obs, &mut n);
         let _g = tch::no_grad_guard();
-        let mean = self
-            .net
-            .mean(&tensor(&n, &[(obs.len() / o) as i64, o as i64]));
+        let mean = self.net.mean(&tensor(
+            &n,
+            &[(obs.len() / o) as i64, o as i64],
+            self.net.vs.device(),
+        ));
         excitations(&values(&mean), out);
     }
 
@@ -151,6 +145,8 @@ impl Ppo {
         let (n, t) = (env.len(), c.steps_per_env);
         let (o, a) = (env.obs_size, env.action_size);
         let (ni, oi, ai) = (n as i64, o as i64, a as i64);
+        let dev = self.net.vs.device();
+        let tensor = |v: &[f32], shape: &[i64]| tensor(v, shape, dev);
         let mut obs = vec![0f32; t * n * o];
         let mut acts = vec![0f32; t * n * a];
         let mut logp = vec![0f32; t * n];
@@ -167,8 +163,8 @@ impl Ppo {
             let _g = tch::no_grad_guard();
             let x = tensor(rows, &[ni, oi]);
             let mean = self.net.mean(&x);
-            let action = &mean
-                + Tensor::randn([ni, ai], (Kind::Float, Device::Cpu)) * self.net.log_std.exp();
+            let action =
+                &mean + Tensor::randn([ni, ai], (Kind::Float, dev)) * self.net.log_std.exp();
             logp[s * n..(s + 1) * n].copy_from_slice(&values(&self.net.log_prob(&mean, &action)));
             vals[s * n..(s + 1) * n].copy_from_slice(&values(&self.net.value(&x)));
             let av = values(&action);
@@ -216,7 +212,7 @@ impl Ppo {
         let size = (batch / c.minibatches.max(1) as i64).max(1);
         let (mut pl, mut vl, mut count) = (0.0, 0.0, 0.0);
         for _ in 0..c.epochs {
-            let perm = Tensor::randperm(batch, (Kind::Int64, Device::Cpu));
+            let perm = Tensor::randperm(batch, (Kind::Int64, dev));
             for m in 0..c.minibatches.max(1) as i64 {
                 let idx = perm.narrow(0, m * size, size.min(batch - m * size));
                 let (x, act) = (obs_t.index_select(0, &idx), act_t.index_select(0, &idx));

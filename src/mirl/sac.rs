@@ -5,10 +5,10 @@
 //! tau 0.005, target entropy -|A|), which HyFyDy-IL trains with. Actions a in (-1, 1) map to
 //! excitations u = (a + 1) / 2. A truncated transition bootstraps; a terminated one does not.
 
-use tch::{Device, Kind, Tensor, nn, nn::Module, nn::OptimizerConfig};
+use tch::{Kind, Tensor, nn, nn::Module, nn::OptimizerConfig};
 
 use super::MirlError;
-use super::policy::{Normalizer, excitations};
+use super::policy::{Normalizer, device, excitations, export_on_cpu, tensor, values};
 use super::ppo::UpdateStats;
 use super::vec_env::{EpisodeStats, VecEnv};
 
@@ -55,7 +55,7 @@ struct Critics {
 
 impl Critics {
     fn new(o: i64, a: i64) -> Critics {
-        let vs = nn::VarStore::new(Device::Cpu);
+        let vs = nn::VarStore::new(device());
         let (q1, q2) = (
             mlp(vs.root() / "q1", o + a, 1),
             mlp(vs.root() / "q2", o + a, 1),
@@ -104,16 +104,12 @@ fn optimiser(vs: &nn::VarStore, lr: f64) -> Result<nn::Optimizer, MirlError> {
         .map_err(|e| MirlError::Invalid(format!("optimiser: {e}")))
 }
 
-fn values(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.flatten(0, -1)).expect("float tensor")
-}
-
 impl Sac {
     pub fn new(obs_size: usize, action_size: usize, config: SacConfig) -> Result<Sac, MirlError> {
         tch::manual_seed(config.seed as i64);
         tch::set_num_threads(1);
         let (o, a) = (obs_size as i64, action_size as i64);
-        let actor_vs = nn::VarStore::new(Device::Cpu);
+        let actor_vs = nn::VarStore::new(device());
         let actor = mlp(actor_vs.root() / "actor", o, 2 * a);
         let critics = Critics::new(o, a);
         let mut targets = Critics::new(o, a);
@@ -121,7 +117,7 @@ impl Sac {
             .vs
             .copy(&critics.vs)
             .map_err(|e| MirlError::Invalid(format!("target networks: {e}")))?;
-        let alpha_vs = nn::VarStore::new(Device::Cpu);
+        let alpha_vs = nn::VarStore::new(device());
         let log_alpha = alpha_vs.root().var("log_alpha", &[1], nn::Init::Const(0.0));
         let lr = config.learning_rate;
         let cap = config.buffer;
@@ -160,7 +156,7 @@ impl Sac {
         let log_std = out.narrow(1, a, a).clamp(-5.0, 2.0);
         if deterministic {
             let z = mean.tanh();
-            let zeros = Tensor::zeros([obs.size()[0]], (Kind::Float, Device::Cpu));
+            let zeros = Tensor::zeros([obs.size()[0]], (Kind::Float, obs.device()));
             return (z, zeros);
         }
         let std = log_std.exp();
@@ -178,7 +174,8 @@ impl Sac {
         let raw: Vec<f64> = rows.iter().map(|&x| f64::from(x)).collect();
         let mut n = vec![0f32; raw.len()];
         self.normalizer.apply(&raw, &mut n);
-        Tensor::from_slice(&n).reshape([(raw.len() / self.obs_size) as i64, self.obs_size as i64])
+        let rows = (raw.len() / self.obs_size) as i64;
+        tensor(&n, &[rows, self.obs_size as i64], self.actor_vs.device())
     }
 
     /// The deterministic policy for raw observation rows.
@@ -216,9 +213,10 @@ impl Sac {
             self.normalised(&gather(&self.obs, o)),
             self.normalised(&gather(&self.next, o)),
         );
-        let act = Tensor::from_slice(&gather(&self.act, a)).reshape([b as i64, a as i64]);
-        let rew = Tensor::from_slice(&gather(&self.rew, 1));
-        let done = Tensor::from_slice(&gather(&self.done, 1));
+        let dev = self.actor_vs.device();
+        let act = tensor(&gather(&self.act, a), &[b as i64, a as i64], dev);
+        let rew = tensor(&gather(&self.rew, 1), &[b as i64], dev);
+        let done = tensor(&gather(&self.done, 1), &[b as i64], dev);
         let alpha = self.log_alpha.exp().detach();
         let target = tch::no_grad(|| {
             let (na, nlogp) = self.sample(&next, false);
@@ -302,21 +300,12 @@ impl Sac {
             .iter()
             .map(|v| (v + 1e-8).sqrt())
             .collect::<Vec<_>>());
-        let example = Tensor::zeros([1, self.obs_size as i64], (Kind::Float, Device::Cpu));
-        let a = self.action_size as i64;
-        self.actor_vs.freeze();
-        let actor = &self.actor;
-        let traced =
-            tch::CModule::create_by_tracing("MusclebenchPolicy", "forward", &[example], &mut |x| {
-                let n = ((&x[0] - &mean) / &std)
-                    .clamp(-super::policy::OBS_CLIP, super::policy::OBS_CLIP);
-                let m = actor.forward(&n).narrow(1, 0, a).tanh();
-                vec![m.g_add_scalar(1.0).g_mul_scalar(0.5).clamp(0.0, 1.0)]
-            })
-            .map_err(|e| MirlError::Invalid(format!("tracing the policy: {e}")))
-            .and_then(|m| super::policy::save_module(&m, path));
-        self.actor_vs.unfreeze();
-        traced
+        let (a, actor) = (self.action_size as i64, &self.actor);
+        export_on_cpu(&mut self.actor_vs, self.obs_size as i64, path, &mut |x| {
+            let n = ((x - &mean) / &std).clamp(-super::policy::OBS_CLIP, super::policy::OBS_CLIP);
+            let m = actor.forward(&n).narrow(1, 0, a).tanh();
+            m.g_add_scalar(1.0).g_mul_scalar(0.5).clamp(0.0, 1.0)
+        })
     }
 
     /// Collects `steps_per_env` steps from every environment (uniform random actions until
