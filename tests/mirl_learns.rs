@@ -10,7 +10,7 @@ use std::sync::Arc;
 use musclebench::io::schwartz2008;
 use musclebench::mirl::env::SplitMix;
 use musclebench::mirl::ppo::{Ppo, PpoConfig, UpdateStats};
-use musclebench::mirl::run::LoadedPolicy;
+use musclebench::mirl::rollout::LoadedPolicy;
 use musclebench::mirl::sac::{Sac, SacConfig};
 use musclebench::mirl::{EnvOptions, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv};
 use musclebench::retarget::Reference;

@@ -11,17 +11,21 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::io::gaitdata::SpeedBin;
+use crate::mirl::PolicySpec;
 use crate::muscle::millard::Millard;
 use crate::muscle::sources::{self, LengthSource};
-use crate::retarget::convention;
 use crate::retarget::{self, Reference, fit};
 use crate::score::{
     self,
     map::ChannelMap,
-    table::{Rollout, ScoreTable, Waveforms},
+    table::{Rollout, ScoreTable},
 };
 use crate::sim::Model;
 use crate::solve::{self, ElasticMuscles, InverseOptions, InverseResult, Pipeline, TrackOptions};
+
+mod results;
+pub use results::frame_ranges;
+use results::{diagnostics, waveforms};
 
 /// How the activations are found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -57,6 +61,8 @@ pub struct Options {
     pub bins: Option<Vec<String>>,
     pub out: PathBuf,
     pub force: bool,
+    /// Trained policies rolled out as a `policy` pipeline, by model name (feature `rl`).
+    pub policies: Vec<(String, PolicySpec)>,
 }
 
 impl Default for Options {
@@ -72,6 +78,7 @@ impl Default for Options {
             bins: None,
             out: PathBuf::from("results/schwartz2008"),
             force: false,
+            policies: Vec::new(),
         }
     }
 }
@@ -93,6 +100,8 @@ pub enum BenchmarkError {
     Score(#[from] score::RunError),
     #[error(transparent)]
     Muscle(#[from] crate::muscle::MuscleError),
+    #[error(transparent)]
+    Mirl(#[from] crate::mirl::MirlError),
 }
 
 /// Per model, pipeline and bin: what the solve needed.
@@ -146,7 +155,7 @@ pub struct Outcome {
 }
 
 /// The label a model/pipeline pair has in the tables.
-pub fn label(model: &Model, pipeline: Pipeline) -> String {
+pub fn label(model: &Model, pipeline: &str) -> String {
     let (path, scaled) = match model.label().split_once(SCALED) {
         Some((path, _)) => (path.trim_end(), " scaled"),
         None => (model.label(), ""),
@@ -158,7 +167,7 @@ pub fn label(model: &Model, pipeline: Pipeline) -> String {
         .collect::<Vec<_>>()
         .join("-")
         .to_uppercase();
-    format!("{base}{scaled} {}", pipeline.name())
+    format!("{base}{scaled} {pipeline}")
 }
 
 /// `name` scaled by `factors` (to `mass` kg when given), compiled from memory; its label says
@@ -211,122 +220,6 @@ pub fn elastic_muscles(model: &Model) -> Result<ElasticMuscles, BenchmarkError> 
     ))
 }
 
-/// Cycles 2.. of a solved reference as waveforms (the first cycle lets activation settle), with
-/// the kinematics that were solved for: the reference's, or a tracking run's simulated ones.
-/// A tracking run that fell is scored on its complete cycles; None if it completed none.
-fn waveforms(reference: &Reference, result: &InverseResult, map: &ChannelMap) -> Option<Waveforms> {
-    let m = reference.cycle_frames;
-    let qpos = result.track.as_ref().map_or(&reference.qpos, |t| &t.qpos);
-    let frames = result.activations.len().min(qpos.len());
-    let cycles = if frames == reference.qpos.len() {
-        frames / m
-    } else {
-        // Frame c m + m of cycle c is the next cycle's first: a cycle is complete with it.
-        frames.saturating_sub(1) / m
-    };
-    if cycles == 0 {
-        return None;
-    }
-    let pct: Vec<f64> = (0..=m).map(|k| 100.0 * k as f64 / m as f64).collect();
-    let frame = |c: usize, k: usize| {
-        let f = c * m + k;
-        if f < frames { f } else { c * m + k - m }
-    };
-    let mut w = Waveforms {
-        pct_gait: pct,
-        ..Default::default()
-    };
-    let mut add = |name: &str, value: &dyn Fn(usize) -> f64| {
-        let per: Vec<Vec<f64>> = (1.min(cycles - 1)..cycles)
-            .map(|c| (0..=m).map(|k| value(frame(c, k))).collect())
-            .collect();
-        let mean: Vec<f64> = (0..=m)
-            .map(|k| per.iter().map(|p| p[k]).sum::<f64>() / per.len() as f64)
-            .collect();
-        w.series.insert(name.to_owned(), mean);
-        w.cycles.insert(name.to_owned(), per);
-    };
-    for (i, name) in result.muscles.iter().enumerate() {
-        add(name, &|f| result.activations[f][i]);
-    }
-    // A gait2392-family model's lumped muscles stand for the MyoSuite ones the maps name.
-    for (i, name) in result.muscles.iter().enumerate() {
-        for alias in convention::myosuite_names(name) {
-            if !result.muscles.contains(&alias) {
-                add(&alias, &|f| result.activations[f][i]);
-            }
-        }
-    }
-    // Angles in MyoSuite's convention, which the maps' signs are written against.
-    for j in map.joints.values() {
-        if let Some(id) = reference.model.index().joint(&j.coordinate) {
-            let adr = reference.model.index().joints[id].qpos_adr;
-            let sign = convention::flexion_sign(&reference.model, id);
-            add(&j.coordinate, &|f| sign * qpos[f][adr]);
-        }
-    }
-    Some(w)
-}
-
-fn diagnostics(model: &str, bin: &str, reference: &Reference, r: &InverseResult) -> Diagnostics {
-    let n = r.residuals.len().max(1) as f64;
-    let per_frame = |root: bool| -> Vec<f64> {
-        r.residuals
-            .iter()
-            .map(|res| {
-                res.iter()
-                    .zip(&r.root_rows)
-                    .filter(|(_, x)| **x == root)
-                    .map(|(v, _)| v.abs())
-                    .fold(0.0, f64::max)
-            })
-            .collect()
-    };
-    let (joint, root) = (per_frame(false), per_frame(true));
-    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
-    let weight = reference.model.total_mass() * 9.81;
-    Diagnostics {
-        model: model.to_owned(),
-        pipeline: r.pipeline.name().to_owned(),
-        bin: bin.to_owned(),
-        frames: r.activations.len(),
-        speed_m_per_s: reference.speed,
-        stride_time_s: reference.stride_time,
-        site_rmse_m: crate::retarget::mean(&reference.site_rmse),
-        reserve_rms: rms(&joint),
-        reserve_max: joint.iter().copied().fold(0.0, f64::max),
-        root_residual_rms: rms(&root),
-        mean_vertical_grf_bw: r.vertical_grf.iter().sum::<f64>() / n / weight,
-        qp_failures: r.failures.len(),
-        equilibrium_fallbacks: r.equilibrium_fallbacks,
-        frames_needing_reserves: r.needs_reserves.len(),
-        reserve_frame_ranges: frame_ranges(&r.needs_reserves),
-        qp_failure_ranges: frame_ranges(&r.failures),
-        solve_ms_per_frame: 1e3 * r.seconds / n,
-        fit_ms_per_frame: 1e3 * reference.fit_seconds_per_frame,
-        completed_s: r.track.as_ref().map(|t| t.completed_s),
-        reference_s: r
-            .track
-            .as_ref()
-            .map(|_| reference.qpos.len() as f64 / reference.fps),
-        fell: r.track.as_ref().map(|t| t.fell),
-        joint_tracking_rms_deg: r.track.as_ref().map(|t| t.joint_rms.to_degrees()),
-        root_tracking_rms_m: r.track.as_ref().map(|t| t.root_position_rms_m),
-    }
-}
-
-/// Ascending frame indices as inclusive runs of consecutive frames.
-pub fn frame_ranges(frames: &[usize]) -> Vec<[usize; 2]> {
-    let mut out: Vec<[usize; 2]> = Vec::new();
-    for &f in frames {
-        match out.last_mut() {
-            Some(r) if f == r[1] + 1 => r[1] = f,
-            _ => out.push([f, f]),
-        }
-    }
-    out
-}
-
 /// What [`run`] tells its caller as it goes.
 #[derive(Debug, Clone, Copy)]
 pub enum Progress<'a> {
@@ -346,6 +239,7 @@ pub fn run(
             crate::io::IoError::Exists(options.out.clone()),
         )));
     }
+    check_policies(options)?;
     let mut stages = Vec::new();
     let t0 = Instant::now();
     let invalid = |e: &dyn std::fmt::Display| BenchmarkError::Invalid(e.to_string());
@@ -472,19 +366,33 @@ pub fn run(
     stages.push(("retarget".to_owned(), t1.elapsed().as_secs_f64()));
 
     let t2 = Instant::now();
-    let elastic: Vec<Option<ElasticMuscles>> = models
-        .iter()
-        .map(|(_, m)| {
-            options
-                .pipelines
-                .contains(&Pipeline::Elastic)
-                .then(|| elastic_muscles(m))
-                .transpose()
+    let policy_of = |m: usize| {
+        options
+            .policies
+            .iter()
+            .position(|(name, _)| name == &models[m].0)
+    };
+    let elastic: Vec<Option<ElasticMuscles>> = (0..models.len())
+        .map(|m| {
+            let needed = options.pipelines.contains(&Pipeline::Elastic)
+                || policy_of(m).is_some_and(|i| options.policies[i].1.elastic);
+            needed.then(|| elastic_muscles(&models[m].1)).transpose()
         })
         .collect::<Result<_, _>>()?;
-    let solves: Vec<(usize, Pipeline)> = (0..jobs.len())
-        .flat_map(|j| options.pipelines.iter().map(move |&p| (j, p)))
+    let solves: Vec<(usize, Job)> = (0..jobs.len())
+        .flat_map(|j| {
+            let policy = policy_of(jobs[j].0).map(Job::Policy);
+            options
+                .pipelines
+                .iter()
+                .map(move |&p| (j, Job::Solve(p)))
+                .chain(policy.map(|p| (j, p)))
+        })
         .collect();
+    let job_name = |job: Job| match job {
+        Job::Solve(p) => p.name(),
+        Job::Policy(i) => options.policies[i].1.pipeline_name(),
+    };
     let inverse_options = InverseOptions::default();
     let track_options = TrackOptions::default();
     let stage = format!("solve ({})", options.mode.name());
@@ -494,17 +402,23 @@ pub fn run(
     });
     let results: Vec<InverseResult> = solves
         .par_iter()
-        .map(|&(j, p)| {
+        .map(|&(j, job)| {
             let m = jobs[j].0;
             let (reference, e) = (&references[j], elastic[m].as_ref());
-            let r = match options.mode {
-                Mode::Inverse => solve::inverse(reference, p, e, &inverse_options),
-                Mode::Track => solve::track(reference, p, e, &inverse_options, &track_options),
+            let r = match (job, options.mode) {
+                (Job::Solve(p), Mode::Inverse) => {
+                    solve::inverse(reference, p, e, &inverse_options).map_err(Into::into)
+                }
+                (Job::Solve(p), Mode::Track) => {
+                    solve::track(reference, p, e, &inverse_options, &track_options)
+                        .map_err(Into::into)
+                }
+                (Job::Policy(i), _) => roll_out_policy(reference, &options.policies[i].1, e),
             };
             progress(Progress::Done(&format!(
                 "{} {} {}",
                 models[m].0,
-                p.name(),
+                job_name(job),
                 human[jobs[j].1].name
             )));
             r
@@ -516,9 +430,9 @@ pub fn run(
     let mut rollouts: BTreeMap<String, Rollout> = BTreeMap::new();
     let mut order = Vec::new();
     let mut diags = Vec::new();
-    for (&(j, p), result) in solves.iter().zip(&results) {
+    for (&(j, job), result) in solves.iter().zip(&results) {
         let (m, b) = jobs[j];
-        let l = label(&models[m].1, p);
+        let l = label(&models[m].1, job_name(job));
         if !rollouts.contains_key(&l) {
             order.push(l.clone());
         }
@@ -531,6 +445,7 @@ pub fn run(
         }
         diags.push(diagnostics(
             &models[m].0,
+            job_name(job),
             &human[b].name,
             &references[j],
             result,
@@ -560,6 +475,68 @@ pub fn run(
     })
 }
 
+/// What the solve stage runs for a model and bin: a solver with a muscle model, or a policy's
+/// rollout (by index into `Options::policies`).
+#[derive(Debug, Clone, Copy)]
+enum Job {
+    Solve(Pipeline),
+    Policy(usize),
+}
+
+/// Each policy names a model of the run, once; this build must be able to run policies.
+fn check_policies(options: &Options) -> Result<(), BenchmarkError> {
+    for (k, (model, spec)) in options.policies.iter().enumerate() {
+        if !options.models.contains(model) {
+            return Err(BenchmarkError::Invalid(format!(
+                "policy {}: model `{model}` is not among the run's models ({})",
+                spec.file.display(),
+                options.models.join(", ")
+            )));
+        }
+        if options.policies[..k].iter().any(|(m, _)| m == model) {
+            return Err(BenchmarkError::Invalid(format!(
+                "policy {}: model `{model}` already has a policy (one per model)",
+                spec.file.display()
+            )));
+        }
+        if !cfg!(feature = "rl") {
+            return Err(BenchmarkError::Invalid(format!(
+                "policy {}: this build has no policy support; build with `--features rl` \
+                 (cargo run --release --features rl --bin compare)",
+                spec.file.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(feature = "rl")]
+fn roll_out_policy(
+    reference: &Reference,
+    spec: &PolicySpec,
+    elastic: Option<&ElasticMuscles>,
+) -> Result<InverseResult, BenchmarkError> {
+    let millard = if spec.elastic {
+        elastic.map(|e| e.0.clone())
+    } else {
+        None
+    };
+    crate::mirl::rollout::policy_result(reference, spec, millard)
+        .map_err(|e| BenchmarkError::Invalid(format!("policy {}: {e}", spec.file.display())))
+}
+
+#[cfg(not(feature = "rl"))]
+fn roll_out_policy(
+    _: &Reference,
+    spec: &PolicySpec,
+    _: Option<&ElasticMuscles>,
+) -> Result<InverseResult, BenchmarkError> {
+    Err(BenchmarkError::Invalid(format!(
+        "policy {}: this build has no policy support (feature `rl`)",
+        spec.file.display()
+    )))
+}
+
 /// `base`, or `base-2`, `base-3`, ... : the first that does not exist yet.
 pub fn fresh_folder(base: &Path) -> PathBuf {
     if !base.exists() {
@@ -569,16 +546,4 @@ pub fn fresh_folder(base: &Path) -> PathBuf {
         .map(|i| PathBuf::from(format!("{}-{i}", base.display())))
         .find(|p| !p.exists())
         .expect("some free name")
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn frame_ranges_join_consecutive_frames() {
-        assert_eq!(
-            super::frame_ranges(&[3, 4, 5, 9, 12, 13]),
-            [[3, 5], [9, 9], [12, 13]]
-        );
-        assert!(super::frame_ranges(&[]).is_empty());
-    }
 }

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use musclebench::benchmark::{self, Mode, Options, Progress};
+use musclebench::mirl::{ActionScale, PolicySpec};
 use musclebench::solve::Pipeline;
 use musclebench::{cli, score};
 
@@ -53,6 +54,19 @@ struct RunArgs {
     /// Gait cycles per speed bin (the first one only lets activation settle).
     #[arg(long, default_value_t = 3)]
     cycles: usize,
+    /// MODEL=PATH: roll the policy at PATH (a `mirl train` run folder, or a TorchScript file
+    /// such as a Stable-Baselines3 export) out along each bin's reference on MODEL, scored as
+    /// the pipeline `policy`. Repeat for more models; needs `--features rl`.
+    #[arg(long, value_name = "MODEL=PATH")]
+    policy: Vec<String>,
+    /// How --policy outputs become excitations: unit (they are excitations) or symmetric (in
+    /// [-1, 1], mapped to (a + 1) / 2, as a Stable-Baselines3 SAC actor's).
+    #[arg(long, default_value = "unit")]
+    policy_actions: String,
+    /// A --policy TorchScript file drives Millard elastic muscles (a run folder says so in its
+    /// run.json).
+    #[arg(long)]
+    policy_elastic: bool,
 }
 
 #[derive(Subcommand)]
@@ -149,6 +163,19 @@ fn benchmark(a: RunArgs) -> Result<()> {
             a.cycles
         );
     }
+    let actions = ActionScale::parse(&a.policy_actions).context("--policy-actions")?;
+    let policies = a
+        .policy
+        .iter()
+        .map(|p| {
+            let (model, path) = p
+                .split_once('=')
+                .with_context(|| format!("--policy `{p}`: expected MODEL=PATH"))?;
+            let spec = PolicySpec::resolve(path.as_ref(), actions, a.policy_elastic)
+                .with_context(|| format!("--policy {p}"))?;
+            Ok((model.to_owned(), spec))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let out = match a.out {
         Some(o) => o,
         None => benchmark::fresh_folder(&PathBuf::from("results").join(&a.dataset)),
@@ -162,6 +189,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
         bins: a.bins.clone(),
         out,
         force: a.force,
+        policies,
         ..Options::default()
     };
     if let Some(n) = a.threads {

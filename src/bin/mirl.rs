@@ -9,7 +9,9 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use musclebench::cli;
 use musclebench::mirl::ppo::PpoConfig;
-use musclebench::mirl::run::{self, LoadedPolicy, TrainSpec};
+use musclebench::mirl::rollout::{self, LoadedPolicy};
+use musclebench::mirl::run::{self, TrainSpec};
+use musclebench::mirl::{ActionScale, PolicySpec};
 
 #[derive(Parser)]
 #[command(
@@ -60,14 +62,20 @@ enum Command {
     /// Roll a TorchScript policy out along the reference from its first frame; writes a
     /// rollout CSV (bin, pct_gait, cycle, activations, joint angles in degrees).
     Rollout {
-        /// The run folder (its policy.pt) or a TorchScript file.
+        /// The run folder (its policy.pt; elastic as its run.json says) or a TorchScript file
+        /// (musclebench's or a Stable-Baselines3 export).
         policy: PathBuf,
         #[arg(long, default_value = "mm240-2d")]
         model: String,
         #[arg(long, default_value = "schwartz2008:Free")]
         reference: String,
+        /// Millard elastic tendons instead of MuJoCo's rigid ones.
         #[arg(long)]
         elastic: bool,
+        /// unit: the outputs are excitations; symmetric: outputs in [-1, 1] map to (a + 1) / 2
+        /// (a Stable-Baselines3 SAC actor).
+        #[arg(long, default_value = "unit")]
+        actions: String,
         /// The speed-bin name written in the CSV's `bin` column.
         #[arg(long, default_value = "Free")]
         bin: String,
@@ -144,29 +152,27 @@ fn main() -> ExitCode {
             model,
             reference,
             elastic,
+            actions,
             bin,
             out,
             force,
         } => {
-            let file = if policy.is_dir() {
-                policy.join("policy.pt")
-            } else {
-                policy
-            };
+            let policy = PolicySpec::resolve(&policy, ActionScale::parse(&actions)?, elastic)?;
+            let file = policy.file.clone();
             let spec = TrainSpec {
                 model,
                 reference,
                 reward: "musclemimic".into(),
                 reward_config: None,
                 algo: "ppo".into(),
-                elastic,
+                elastic: policy.elastic,
                 envs: 1,
                 updates: 0,
                 ppo: PpoConfig::default(),
             };
             let shared = run::shared_for(&spec)?;
-            let loaded = LoadedPolicy::load(&file)?;
-            let s = run::rollout(&shared, &loaded, &bin, &out, force)
+            let loaded = LoadedPolicy::load_scaled(&file, policy.actions)?;
+            let s = rollout::rollout(&shared, &loaded, &bin, &out, force)
                 .with_context(|| format!("rolling out {}", file.display()))?;
             eprintln!(
                 "{} frames{}; mean reward {:.3}, site error {:.3} m, joint error {:.2} deg; wrote {}",

@@ -8,7 +8,10 @@
 //! - `env`: one environment (observation, step, termination, reference state initialisation);
 //! - `vec_env`: many environments stepped with rayon, bit-identical for any thread count;
 //! - `policy`, `ppo`, `sac`, `run` (feature `rl`, on tch/libtorch): networks, normaliser,
-//!   checkpoints, TorchScript export, PPO, SAC, and the `mirl` command's runs and rollouts.
+//!   checkpoints, TorchScript export, PPO, SAC, and the `mirl` command's runs;
+//! - `spec`, `rollout` (the latter feature `rl`): a TorchScript policy (musclebench's or
+//!   Stable-Baselines3's) rolled out along a reference, for `mirl rollout` and `compare`'s
+//!   `policy` pipeline.
 
 mod elastic;
 pub mod env;
@@ -19,14 +22,18 @@ pub mod ppo;
 pub mod reference;
 pub mod reward;
 #[cfg(feature = "rl")]
+pub mod rollout;
+#[cfg(feature = "rl")]
 pub mod run;
 #[cfg(feature = "rl")]
 pub mod sac;
 pub mod sites;
+pub mod spec;
 pub mod vec_env;
 
 pub use env::{EnvOptions, ImitationEnv, Shared, StepInfo};
 pub use reward::{RewardConfig, RewardKind};
+pub use spec::{ActionScale, PolicySpec};
 pub use vec_env::{EpisodeStats, VecEnv};
 
 /// What can go wrong in an imitation run.

@@ -12,13 +12,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use tch::{Kind, Tensor};
-
 use super::MirlError;
 use super::policy::Normalizer;
 use super::ppo::{Ppo, PpoConfig, UpdateStats};
 use super::sac::{Sac, SacConfig};
-use super::{EnvOptions, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv};
+use super::{EnvOptions, RewardConfig, RewardKind, Shared, VecEnv};
 use crate::io::write_atomic;
 use crate::sim::Model;
 
@@ -284,140 +282,4 @@ fn curve_svg(rows: &[[f64; 3]]) -> String {
     }
     out.push_str("</svg>\n");
     out
-}
-
-/// A TorchScript policy (raw observation -> excitations), checked against the environment.
-pub struct LoadedPolicy {
-    module: tch::CModule,
-    path: PathBuf,
-}
-
-impl LoadedPolicy {
-    pub fn load(path: &Path) -> Result<LoadedPolicy, MirlError> {
-        let module = tch::CModule::load(path).map_err(|e| {
-            MirlError::Invalid(format!("{}: not a TorchScript policy: {e}", path.display()))
-        })?;
-        Ok(LoadedPolicy {
-            module,
-            path: path.to_path_buf(),
-        })
-    }
-
-    /// Excitations for one observation.
-    pub fn act(&self, obs: &[f64], out: &mut [f64]) -> Result<(), MirlError> {
-        let x = Tensor::from_slice(&obs.iter().map(|&v| v as f32).collect::<Vec<_>>())
-            .reshape([1, obs.len() as i64]);
-        let _g = tch::no_grad_guard();
-        // Torch's own message is a multi-line TorchScript traceback: name the cause instead.
-        let y = self.module.forward_ts(&[x]).map_err(|_| {
-            MirlError::Invalid(format!(
-                "{}: does not take observations of {} values (a policy of another model, \
-                 reference or option set)",
-                self.path.display(),
-                obs.len()
-            ))
-        })?;
-        let y: Vec<f64> = Vec::<f64>::try_from(y.to_kind(Kind::Double).flatten(0, -1))
-            .map_err(|e| MirlError::Invalid(format!("{}: {e}", self.path.display())))?;
-        if y.len() != out.len() {
-            return Err(MirlError::Invalid(format!(
-                "{}: gives {} actions, the model has {} muscles",
-                self.path.display(),
-                y.len(),
-                out.len()
-            )));
-        }
-        out.copy_from_slice(&y);
-        Ok(())
-    }
-}
-
-/// What a rollout did.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct RolloutSummary {
-    pub frames: usize,
-    pub completed: bool,
-    pub non_finite: bool,
-    pub mean_reward: f64,
-    pub site_error_m: f64,
-    pub joint_rms_rad: f64,
-}
-
-/// Runs `policy` from the reference's first frame to its end (or the episode's), and writes a
-/// rollout CSV in the layout `compare` scores (bin, pct_gait, cycle, activations by muscle,
-/// joint angles in degrees by coordinate).
-pub fn rollout(
-    shared: &Arc<Shared>,
-    policy: &LoadedPolicy,
-    bin: &str,
-    out: &Path,
-    overwrite: bool,
-) -> Result<RolloutSummary, MirlError> {
-    let mut env = ImitationEnv::new(Arc::clone(shared), 0);
-    let (mut obs, mut u) = (vec![0.0; shared.obs_size], vec![0.0; shared.muscles.len()]);
-    env.reset_at(0, &mut obs)?;
-    let model = &shared.model;
-    let idx = model.index();
-    let hinges: Vec<(String, usize)> = idx
-        .joints
-        .iter()
-        .filter(|j| j.kind == crate::sim::JointKind::Hinge)
-        .map(|j| (j.name.clone(), j.qpos_adr))
-        .collect();
-    let mut text = String::from("bin,pct_gait,cycle");
-    for &m in &shared.muscles {
-        text.push(',');
-        text.push_str(&idx.actuators[m].name);
-    }
-    for (name, _) in &hinges {
-        text.push(',');
-        text.push_str(name);
-    }
-    text.push('\n');
-    let cycle = shared.reference.cycle_frames.max(1);
-    let (mut reward, mut site, mut joint, mut n) = (0.0, 0.0, 0.0, 0usize);
-    let mut summary = RolloutSummary {
-        frames: 0,
-        completed: false,
-        non_finite: false,
-        mean_reward: 0.0,
-        site_error_m: 0.0,
-        joint_rms_rad: 0.0,
-    };
-    loop {
-        policy.act(&obs, &mut u)?;
-        let info = env.step(&u, &mut obs)?;
-        if info.non_finite {
-            summary.non_finite = true;
-            break;
-        }
-        let f = env.frame();
-        text.push_str(&format!(
-            "{bin},{},{}",
-            100.0 * (f % cycle) as f64 / cycle as f64,
-            f / cycle
-        ));
-        for &x in &u {
-            text.push_str(&format!(",{x}"));
-        }
-        for (_, q) in &hinges {
-            text.push_str(&format!(",{}", env.data().qpos()[*q].to_degrees()));
-        }
-        text.push('\n');
-        reward += info.reward;
-        site += info.site_error;
-        joint += info.joint_rms * info.joint_rms;
-        n += 1;
-        if info.terminated || info.truncated {
-            summary.completed = info.truncated;
-            break;
-        }
-    }
-    write_atomic(out, text.as_bytes(), overwrite).map_err(|e| MirlError::Invalid(e.to_string()))?;
-    let k = n.max(1) as f64;
-    summary.frames = n;
-    summary.mean_reward = reward / k;
-    summary.site_error_m = site / k;
-    summary.joint_rms_rad = (joint / k).sqrt();
-    Ok(summary)
 }

@@ -177,24 +177,8 @@ pub fn track(
             .collect();
         couple_accelerations(model, &couplings, &q, &v, &mut acc);
         if at_frame {
-            for j in &index.joints {
-                let root = model.body_frame(j.body).parent == 0;
-                let e = err[j.dof_adr];
-                match j.kind {
-                    JointKind::Free => {
-                        root_sq += err[j.dof_adr..j.dof_adr + 3]
-                            .iter()
-                            .map(|x| x * x)
-                            .sum::<f64>()
-                    }
-                    JointKind::Slide if root => root_sq += e * e,
-                    JointKind::Slide | JointKind::Hinge => {
-                        joint_sq += e * e;
-                        joint_n += 1;
-                    }
-                    JointKind::Ball => {}
-                }
-            }
+            let (j, n, r) = frame_tracking_error(model, &err);
+            (joint_sq, joint_n, root_sq) = (joint_sq + j, joint_n + n, root_sq + r);
         }
         let prev = (k > 0).then_some(&act[..]);
         let state = if k > 0 && pipeline == Pipeline::Elastic {
@@ -321,6 +305,31 @@ pub fn track(
     out.seconds = started.elapsed().as_secs_f64();
     out.track = Some(report);
     Ok(out)
+}
+
+/// One frame's squared tracking errors from `err` (simulated to reference, `mj_differentiatePos`):
+/// summed over the hinges and non-root slides, their count, and the root's position error.
+pub fn frame_tracking_error(model: &crate::sim::Model, err: &[f64]) -> (f64, usize, f64) {
+    let (mut joint_sq, mut joint_n, mut root_sq) = (0.0, 0usize, 0.0);
+    for j in &model.index().joints {
+        let root = model.body_frame(j.body).parent == 0;
+        let e = err[j.dof_adr];
+        match j.kind {
+            JointKind::Free => {
+                root_sq += err[j.dof_adr..j.dof_adr + 3]
+                    .iter()
+                    .map(|x| x * x)
+                    .sum::<f64>()
+            }
+            JointKind::Slide if root => root_sq += e * e,
+            JointKind::Slide | JointKind::Hinge => {
+                joint_sq += e * e;
+                joint_n += 1;
+            }
+            JointKind::Ball => {}
+        }
+    }
+    (joint_sq, joint_n, root_sq)
 }
 
 /// Replaces the accelerations of coupled joints by what their couplings imply at the simulated

@@ -1,0 +1,147 @@
+//! What the benchmark keeps of each solve: the scored gait cycles as waveforms, and the
+//! solver's diagnostics.
+
+use crate::retarget::Reference;
+use crate::retarget::convention;
+use crate::score::{map::ChannelMap, table::Waveforms};
+use crate::solve::InverseResult;
+
+use super::Diagnostics;
+
+/// Cycles 2.. of a solved reference as waveforms (the first cycle lets activation settle), with
+/// the kinematics that were solved for: the reference's, or a tracking run's simulated ones.
+/// A tracking run that fell is scored on its complete cycles; None if it completed none.
+pub(super) fn waveforms(
+    reference: &Reference,
+    result: &InverseResult,
+    map: &ChannelMap,
+) -> Option<Waveforms> {
+    let m = reference.cycle_frames;
+    let qpos = result.track.as_ref().map_or(&reference.qpos, |t| &t.qpos);
+    let frames = result.activations.len().min(qpos.len());
+    let cycles = if frames == reference.qpos.len() {
+        frames / m
+    } else {
+        // Frame c m + m of cycle c is the next cycle's first: a cycle is complete with it.
+        frames.saturating_sub(1) / m
+    };
+    if cycles == 0 {
+        return None;
+    }
+    let pct: Vec<f64> = (0..=m).map(|k| 100.0 * k as f64 / m as f64).collect();
+    let frame = |c: usize, k: usize| {
+        let f = c * m + k;
+        if f < frames { f } else { c * m + k - m }
+    };
+    let mut w = Waveforms {
+        pct_gait: pct,
+        ..Default::default()
+    };
+    let mut add = |name: &str, value: &dyn Fn(usize) -> f64| {
+        let per: Vec<Vec<f64>> = (1.min(cycles - 1)..cycles)
+            .map(|c| (0..=m).map(|k| value(frame(c, k))).collect())
+            .collect();
+        let mean: Vec<f64> = (0..=m)
+            .map(|k| per.iter().map(|p| p[k]).sum::<f64>() / per.len() as f64)
+            .collect();
+        w.series.insert(name.to_owned(), mean);
+        w.cycles.insert(name.to_owned(), per);
+    };
+    for (i, name) in result.muscles.iter().enumerate() {
+        add(name, &|f| result.activations[f][i]);
+    }
+    // A gait2392-family model's lumped muscles stand for the MyoSuite ones the maps name.
+    for (i, name) in result.muscles.iter().enumerate() {
+        for alias in convention::myosuite_names(name) {
+            if !result.muscles.contains(&alias) {
+                add(&alias, &|f| result.activations[f][i]);
+            }
+        }
+    }
+    // Angles in MyoSuite's convention, which the maps' signs are written against.
+    for j in map.joints.values() {
+        if let Some(id) = reference.model.index().joint(&j.coordinate) {
+            let adr = reference.model.index().joints[id].qpos_adr;
+            let sign = convention::flexion_sign(&reference.model, id);
+            add(&j.coordinate, &|f| sign * qpos[f][adr]);
+        }
+    }
+    Some(w)
+}
+
+pub(super) fn diagnostics(
+    model: &str,
+    pipeline: &str,
+    bin: &str,
+    reference: &Reference,
+    r: &InverseResult,
+) -> Diagnostics {
+    let n = r.residuals.len().max(1) as f64;
+    let per_frame = |root: bool| -> Vec<f64> {
+        r.residuals
+            .iter()
+            .map(|res| {
+                res.iter()
+                    .zip(&r.root_rows)
+                    .filter(|(_, x)| **x == root)
+                    .map(|(v, _)| v.abs())
+                    .fold(0.0, f64::max)
+            })
+            .collect()
+    };
+    let (joint, root) = (per_frame(false), per_frame(true));
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    let weight = reference.model.total_mass() * 9.81;
+    Diagnostics {
+        model: model.to_owned(),
+        pipeline: pipeline.to_owned(),
+        bin: bin.to_owned(),
+        frames: r.activations.len(),
+        speed_m_per_s: reference.speed,
+        stride_time_s: reference.stride_time,
+        site_rmse_m: crate::retarget::mean(&reference.site_rmse),
+        reserve_rms: rms(&joint),
+        reserve_max: joint.iter().copied().fold(0.0, f64::max),
+        root_residual_rms: rms(&root),
+        mean_vertical_grf_bw: r.vertical_grf.iter().sum::<f64>() / n / weight,
+        qp_failures: r.failures.len(),
+        equilibrium_fallbacks: r.equilibrium_fallbacks,
+        frames_needing_reserves: r.needs_reserves.len(),
+        reserve_frame_ranges: frame_ranges(&r.needs_reserves),
+        qp_failure_ranges: frame_ranges(&r.failures),
+        solve_ms_per_frame: 1e3 * r.seconds / n,
+        fit_ms_per_frame: 1e3 * reference.fit_seconds_per_frame,
+        completed_s: r.track.as_ref().map(|t| t.completed_s),
+        reference_s: r
+            .track
+            .as_ref()
+            .map(|_| reference.qpos.len() as f64 / reference.fps),
+        fell: r.track.as_ref().map(|t| t.fell),
+        joint_tracking_rms_deg: r.track.as_ref().map(|t| t.joint_rms.to_degrees()),
+        root_tracking_rms_m: r.track.as_ref().map(|t| t.root_position_rms_m),
+    }
+}
+
+/// Ascending frame indices as inclusive runs of consecutive frames.
+pub fn frame_ranges(frames: &[usize]) -> Vec<[usize; 2]> {
+    let mut out: Vec<[usize; 2]> = Vec::new();
+    for &f in frames {
+        match out.last_mut() {
+            Some(r) if f == r[1] + 1 => r[1] = f,
+            _ => out.push([f, f]),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn frame_ranges_join_consecutive_frames() {
+        assert_eq!(
+            super::frame_ranges(&[3, 4, 5, 9, 12, 13]),
+            [[3, 5], [9, 9], [12, 13]]
+        );
+        assert!(super::frame_ranges(&[]).is_empty());
+    }
+}
