@@ -36,6 +36,9 @@ impl LoadedPolicy {
             MirlError::Invalid(format!("{}: not a TorchScript policy: {e}", path.display()))
         })?;
         module.set_eval();
+        // One intra-op thread: rollouts run in parallel on rayon's workers already, and a fixed
+        // thread count keeps the arithmetic, and so the rollouts, the same on any machine.
+        tch::set_num_threads(1);
         Ok(LoadedPolicy {
             module,
             path: path.to_path_buf(),
