@@ -233,7 +233,7 @@ fn rollout_csvs_hold_complete_cycles_that_compare_scores() {
         let csv = dir.path().join(format!("{file}.csv"));
         let result = musclebench::mirl::rollout::rollout(&shared, &policy, "Free", &csv, false);
         if complete == 0 {
-            let message = result.err().expect("no cycle, no CSV").to_string();
+            let message = result.expect_err("no cycle, no CSV").to_string();
             assert!(
                 message.contains("before completing a gait cycle"),
                 "{message}"
