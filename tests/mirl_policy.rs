@@ -259,3 +259,47 @@ fn rollout_csvs_hold_complete_cycles_that_compare_scores() {
     }
     assert!(written > 0, "no fixture completed a cycle");
 }
+
+/// With `--policy-elastic` the policy drives the Millard muscles along the same tendons: the
+/// rollout starts with every muscle at its minimum activation (fibers in equilibrium), and
+/// `compare` names the pipeline `policy elastic`.
+#[test]
+fn an_elastic_policy_drives_the_millard_muscles() {
+    let model = mm240_2d();
+    let reference = free_walk(&model);
+    let spec = PolicySpec::resolve(&fixture("sac.pt"), ActionScale::Symmetric, true).unwrap();
+    let millard = benchmark::elastic_muscles(&model).unwrap().0;
+    let r = policy_result(&reference, &spec, Some(millard.clone())).unwrap();
+    assert_eq!(r.pipeline, Pipeline::Elastic);
+    for (k, (a, m)) in r.activations[0].iter().zip(&millard).enumerate() {
+        assert_eq!(*a, m.min_activation, "muscle {k}");
+    }
+    assert!(r.activations.len() > 1);
+    assert!(
+        r.activations
+            .iter()
+            .flatten()
+            .all(|a| a.is_finite() && (0.0..=1.0).contains(a))
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let options = Options {
+        models: vec!["mm240-2d".into()],
+        pipelines: vec![],
+        bins: Some(vec!["Free".into()]),
+        cycles: 2,
+        out: dir.path().join("out"),
+        policies: vec![("mm240-2d".into(), spec)],
+        ..Options::default()
+    };
+    let outcome = benchmark::run(&options, &|_| {}).unwrap();
+    assert_eq!(outcome.diagnostics.len(), 1);
+    assert_eq!(outcome.diagnostics[0].pipeline, "policy elastic");
+    assert!(
+        outcome
+            .table
+            .models
+            .iter()
+            .any(|m| m == "MM240-2D policy elastic")
+    );
+}
