@@ -100,8 +100,6 @@ pub enum BenchmarkError {
     Score(#[from] score::RunError),
     #[error(transparent)]
     Muscle(#[from] crate::muscle::MuscleError),
-    #[error(transparent)]
-    Mirl(#[from] crate::mirl::MirlError),
 }
 
 /// Per model, pipeline and bin: what the solve needed.
