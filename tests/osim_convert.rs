@@ -141,6 +141,66 @@ fn rajagopal2016_paths_match_opensim() {
     );
 }
 
+/// Rajagopal2016's patella follows `knee_angle_r_beta`, which follows `knee_angle_r`: the
+/// map from independent velocities must carry the chain, or the quadriceps' knee moment arms
+/// in the solvers lose the patella's motion (they were 1-8 mm off before chains were followed).
+#[test]
+fn coupling_map_follows_chained_couplings() {
+    let c = from_osim::from_osim(&shared("opensim-models/Rajagopal/Rajagopal2016.osim"))
+        .expect("converts");
+    let m = &c.model;
+    let joints = &m.index().joints;
+    let couplings = m.joint_couplings();
+    let driver_of = |j: usize| couplings.iter().find(|k| k.dependent == j)?.driver;
+    let patella = m
+        .index()
+        .joint("patellofemoral_r_translation1")
+        .expect("joint");
+    let beta = driver_of(patella).expect("coupled");
+    assert_eq!(joints[beta].name, "knee_angle_r_beta");
+    assert_eq!(
+        joints[driver_of(beta).expect("coupled")].name,
+        "knee_angle_r"
+    );
+
+    let mut q = m.qpos0().to_vec();
+    for (name, v) in [
+        ("knee_angle_r", 0.8),
+        ("hip_flexion_r", 0.3),
+        ("knee_angle_l", 1.2),
+    ] {
+        q[joints[m.index().joint(name).expect("joint")].qpos_adr] = v;
+    }
+    m.apply_couplings(&mut q);
+    let (independent, t) = m.coupling_map(&q);
+    let (mut d, qvel) = (m.make_data(), vec![0.0; m.nv()]);
+    d.set_kinematics(&q, &qvel).expect("pose");
+    let mut jt = nalgebra::DMatrix::zeros(0, 0);
+    d.length_jacobian_times(&t, &mut jt);
+    let h = 1e-6;
+    for (col, &dof) in independent.iter().enumerate() {
+        // A converted model has hinges and slides only: one qpos per DoF.
+        let j = joints.iter().find(|j| j.dof_adr == dof).expect("a joint");
+        let mut lengths = |dq: f64| {
+            let mut p = q.clone();
+            p[j.qpos_adr] += dq;
+            m.apply_couplings(&mut p);
+            d.set_kinematics(&p, &qvel).expect("pose");
+            d.mtu_lengths().to_vec()
+        };
+        let (plus, minus) = (lengths(h), lengths(-h));
+        for a in 0..m.nu() {
+            let fd = (plus[a] - minus[a]) / (2.0 * h);
+            assert!(
+                (jt[(a, col)] - fd).abs() < 1e-6,
+                "actuator {a}, {}: T-mapped {} vs finite differences {fd}",
+                j.name,
+                jt[(a, col)]
+            );
+        }
+    }
+}
+
 fn job(osim: PathBuf, dir: &Path) -> Job {
     Job {
         osim,

@@ -215,10 +215,12 @@ impl Model {
             .collect()
     }
 
-    /// Active joint-equality couplings, in model order.
+    /// Active joint-equality couplings, each after the coupling that moves its driver (a
+    /// driver may itself be coupled: a converted OpenSim model's patella follows
+    /// `knee_angle_r_beta`, which follows `knee_angle_r`); otherwise in model order.
     pub fn joint_couplings(&self) -> Vec<JointCoupling> {
         let m = &**self.raw();
-        (0..m.ffi().neq as usize)
+        let mut pending: Vec<JointCoupling> = (0..m.ffi().neq as usize)
             .filter(|&e| m.eq_type()[e] == mjtEq::mjEQ_JOINT && m.eq_active0()[e])
             .map(|e| {
                 let mut polycoef = [0.0; 5];
@@ -230,12 +232,26 @@ impl Model {
                     polycoef,
                 }
             })
-            .collect()
+            .collect();
+        let mut ordered = Vec::with_capacity(pending.len());
+        while !pending.is_empty() {
+            let waits = |c: &JointCoupling, rest: &[JointCoupling]| {
+                c.driver
+                    .is_some_and(|d| d != c.dependent && rest.iter().any(|o| o.dependent == d))
+            };
+            let ready = (0..pending.len())
+                .find(|&i| !waits(&pending[i], &pending))
+                // A cycle (MuJoCo accepts one; its solver then decides): keep model order.
+                .unwrap_or(0);
+            ordered.push(pending.remove(ready));
+        }
+        ordered
     }
 
     /// The independent DoFs (those no active joint equality fixes) and the map T (nv x ni)
     /// from their velocities to all DoFs at `qpos`: a dependent joint moves with its driver by
-    /// the polynomial's slope. Generalised forces on the independent coordinates are T' f.
+    /// the polynomial's slope, through chains of couplings. Generalised forces on the
+    /// independent coordinates are T' f.
     pub fn coupling_map(&self, qpos: &[f64]) -> (Vec<usize>, nalgebra::DMatrix<f64>) {
         let joints = &self.index().joints;
         let q0 = self.qpos0();
@@ -246,27 +262,24 @@ impl Model {
         }
         let independent: Vec<usize> = (0..self.nv()).filter(|&d| !dependent[d]).collect();
         let mut t = nalgebra::DMatrix::zeros(self.nv(), independent.len());
-        let mut col = vec![usize::MAX; self.nv()];
         for (c, &d) in independent.iter().enumerate() {
             t[(d, c)] = 1.0;
-            col[d] = c;
         }
+        // In dependency order, so a coupled driver's row is complete before it is used.
         for c in &couplings {
             let Some(drv) = c.driver else { continue };
             let (dof, adr) = (joints[drv].dof_adr, joints[drv].qpos_adr);
-            if col[dof] == usize::MAX {
-                continue;
-            }
             let x = qpos[adr] - q0[adr];
             let p = c.polycoef;
-            t[(joints[c.dependent].dof_adr, col[dof])] =
-                p[1] + x * (2.0 * p[2] + x * (3.0 * p[3] + x * 4.0 * p[4]));
+            let slope = p[1] + x * (2.0 * p[2] + x * (3.0 * p[3] + x * 4.0 * p[4]));
+            let row = t.row(dof) * slope;
+            t.row_mut(joints[c.dependent].dof_adr).copy_from(&row);
         }
         (independent, t)
     }
 
     /// Sets every coupled (dependent) hinge or slide joint in `qpos` from its driver, so that
-    /// the active joint equalities hold exactly. Couplings are applied in model order.
+    /// the active joint equalities hold exactly, drivers before what they drive.
     pub fn apply_couplings(&self, qpos: &mut [f64]) {
         let q0 = self.qpos0();
         let joints = &self.index().joints;

@@ -345,21 +345,19 @@ fn couple_accelerations(
 ) {
     let joints = &model.index().joints;
     let q0 = model.qpos0();
-    // Twice round: a driver may itself be coupled (and come later in model order).
-    for _ in 0..2 {
-        for c in couplings {
-            let dep = joints[c.dependent].dof_adr;
-            acc[dep] = match c.driver {
-                None => 0.0,
-                Some(d) => {
-                    let (jd, p) = (&joints[d], &c.polycoef);
-                    let x = q[jd.qpos_adr] - q0[jd.qpos_adr];
-                    let slope = p[1] + x * (2.0 * p[2] + x * (3.0 * p[3] + x * 4.0 * p[4]));
-                    let curvature = 2.0 * p[2] + x * (6.0 * p[3] + x * 12.0 * p[4]);
-                    let (xd, xdd) = (v[jd.dof_adr], acc[jd.dof_adr]);
-                    slope * xdd + curvature * xd * xd
-                }
-            };
-        }
+    // `couplings` come drivers first (Model::joint_couplings), so a chain is followed.
+    for c in couplings {
+        let dep = joints[c.dependent].dof_adr;
+        acc[dep] = match c.driver {
+            None => 0.0,
+            Some(d) => {
+                let (jd, p) = (&joints[d], &c.polycoef);
+                let x = q[jd.qpos_adr] - q0[jd.qpos_adr];
+                let slope = p[1] + x * (2.0 * p[2] + x * (3.0 * p[3] + x * 4.0 * p[4]));
+                let curvature = 2.0 * p[2] + x * (6.0 * p[3] + x * 12.0 * p[4]);
+                let (xd, xdd) = (v[jd.dof_adr], acc[jd.dof_adr]);
+                slope * xdd + curvature * xd * xd
+            }
+        };
     }
 }
