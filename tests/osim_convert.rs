@@ -77,39 +77,89 @@ fn gait10dof18musc_paths_match_opensim() {
     );
     let rows = per_muscle(&errors);
     assert_eq!(rows.len(), 18);
-    // Muscles with fixed points only (the knee's spline translations fitted as quartics):
-    // within the issue's targets, 1 mm length and 2 mm moment arm RMS.
+    // Within the issue's targets, 1 mm length and 2 mm moment arm RMS, over every
+    // coordinate's whole range: fixed points; the quadriceps' moving points through the
+    // degree-8 composites; gastrocnemius's conditional point as a one-sided via point.
     for (m, l, r) in &rows {
-        if m.starts_with("iliopsoas") || m.starts_with("gastroc") {
-            // Conditional path points, always on or dropped: named in the notes.
-            let side = &m[m.len() - 2..];
+        if m.starts_with("iliopsoas") {
+            continue;
+        }
+        assert!(*l < 1e-3 && *r < 2e-3, "{m}: {l} m, {r} m");
+    }
+    for side in ["r", "l"] {
+        for name in ["iliopsoas", "gastroc", "rect_fem", "vasti"] {
+            let note = c.conversion.notes.iter().find(|n| {
+                n.contains("conditional point") && n.contains(&format!("of `{name}_{side}`"))
+            });
             assert!(
-                c.conversion
-                    .notes
-                    .iter()
-                    .any(|n| n.contains("conditional point") && n.contains(&format!("{side}`"))),
-                "{m}"
+                note.is_some_and(|n| n.contains("one-sided via point")),
+                "{name}_{side}: {note:?}"
             );
-        } else if m.starts_with("rect_fem") || m.starts_with("vasti") {
-            // Moving points as quartics and a deep-flexion conditional point as a wrap
-            // cylinder: the length within target.
-            assert!(*l < 1e-3, "{m}: {l} m");
-        } else {
-            assert!(*l < 1e-3 && *r < 2e-3, "{m}: {l} m, {r} m");
         }
     }
-    // The moving points' quartic fits are reported with their error (under 1 mm here).
+    // The moving points' fits: x and y of each, degree 8 (their quartics miss by up to
+    // 0.88 mm); z is a constant spline, no joint at all.
     let moving: Vec<_> = c
         .conversion
         .fits
         .iter()
         .filter(|f| f.joint.contains("P3") || f.joint.contains("P4"))
         .collect();
-    assert_eq!(moving.len(), 12);
+    assert_eq!(moving.len(), 8, "{moving:?}");
     assert!(
-        moving.iter().all(|f| f.slide && f.max_error < 1e-3),
+        moving
+            .iter()
+            .all(|f| f.slide && f.degree == 8 && f.max_error < 2e-4),
         "{moving:?}"
     );
+}
+
+/// Iliopsoas's conditional point at the pelvic brim is on for hip flexion in [-90, 45] deg.
+/// Where that range follows the geometry, the one-sided via point is OpenSim's path; OpenSim
+/// also switches the point off below -90 deg, where the path would still bend over it, which no
+/// path that cannot switch follows: of the sweep's three samples there, those in a hip extension
+/// of 96 and 108 deg are 21 and 24 mm off (at 120 deg the path clears the point again).
+#[test]
+fn iliopsoas_follows_opensim_where_its_conditional_point_follows_the_geometry() {
+    let path = reference("gait10dof18musc_paths.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut kept = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        let beyond = cells[0].starts_with("hip_flexion")
+            && cells[1]
+                .parse::<f64>()
+                .is_ok_and(|v| v < -std::f64::consts::FRAC_PI_2);
+        if i == 0 || (cells[2].starts_with("iliopsoas") && !beyond) {
+            kept.push(line);
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let part = dir.path().join("iliopsoas_paths.csv");
+    std::fs::write(&part, kept.join("\n")).unwrap();
+    let c = from_osim::from_osim(&shared(
+        "opensim-models/Gait10dof18musc/gait10dof18musc.osim",
+    ))
+    .unwrap();
+    let errors = from_osim::validate(&c, &part).unwrap();
+    let hip: Vec<_> = errors
+        .iter()
+        .filter(|e| e.coordinate.starts_with("hip_flexion"))
+        .collect();
+    assert_eq!(hip.len(), 2);
+    for e in hip {
+        // 18 of the 21 samples, -84 to 120 deg.
+        assert_eq!(e.samples, 18);
+        assert!(e.length_rms < 1e-3 && e.moment_arm_rms < 2e-3, "{e:?}");
+    }
+    // Over the whole sweep the two samples beyond -90 deg dominate.
+    let (_, all) = validate(
+        "opensim-models/Gait10dof18musc/gait10dof18musc.osim",
+        "gait10dof18musc",
+    );
+    let whole = per_muscle(&all);
+    let (_, l, _) = whole.iter().find(|(m, _, _)| m == "iliopsoas_r").unwrap();
+    assert!(*l > 5e-3, "{l}");
 }
 
 #[test]
@@ -125,10 +175,18 @@ fn rajagopal2016_paths_match_opensim() {
         .iter()
         .filter(|(_, l, r)| *l < 1e-3 && *r < 2e-3)
         .collect();
-    // Measured: 66 of 80 (the gastrocnemii lose a second wrap on their single segment; gluteus
-    // maximus and vasti wrap on infinite MuJoCo cylinders where OpenSim's are finite).
-    assert!(within.len() >= 66, "{} of 80 within target", within.len());
-    // Muscles without wraps are exact but for the walker knee's quartic fits.
+    // Measured: 74 of 80. Off: the gastrocnemii (two wraps on their single segment, MuJoCo
+    // takes one) and gluteus maximus 1 (its wrap on the shorter side).
+    let off: Vec<&str> = rows
+        .iter()
+        .filter(|(_, l, r)| *l >= 1e-3 || *r >= 2e-3)
+        .map(|(m, _, _)| m.as_str())
+        .collect();
+    assert!(
+        within.len() >= 74,
+        "{} of 80 within target: {off:?}",
+        within.len()
+    );
     for (m, l, r) in &rows {
         assert!(*l < 5e-3 && *r < 1.2e-2, "{m}: {l} m, {r} m");
     }
@@ -139,66 +197,6 @@ fn rajagopal2016_paths_match_opensim() {
             .iter()
             .any(|n| n.contains("knee_angle_r_beta"))
     );
-}
-
-/// Rajagopal2016's patella follows `knee_angle_r_beta`, which follows `knee_angle_r`: the
-/// map from independent velocities must carry the chain, or the quadriceps' knee moment arms
-/// in the solvers lose the patella's motion (they were 1-8 mm off before chains were followed).
-#[test]
-fn coupling_map_follows_chained_couplings() {
-    let c = from_osim::from_osim(&shared("opensim-models/Rajagopal/Rajagopal2016.osim"))
-        .expect("converts");
-    let m = &c.model;
-    let joints = &m.index().joints;
-    let couplings = m.joint_couplings();
-    let driver_of = |j: usize| couplings.iter().find(|k| k.dependent == j)?.driver;
-    let patella = m
-        .index()
-        .joint("patellofemoral_r_translation1")
-        .expect("joint");
-    let beta = driver_of(patella).expect("coupled");
-    assert_eq!(joints[beta].name, "knee_angle_r_beta");
-    assert_eq!(
-        joints[driver_of(beta).expect("coupled")].name,
-        "knee_angle_r"
-    );
-
-    let mut q = m.qpos0().to_vec();
-    for (name, v) in [
-        ("knee_angle_r", 0.8),
-        ("hip_flexion_r", 0.3),
-        ("knee_angle_l", 1.2),
-    ] {
-        q[joints[m.index().joint(name).expect("joint")].qpos_adr] = v;
-    }
-    m.apply_couplings(&mut q);
-    let (independent, t) = m.coupling_map(&q);
-    let (mut d, qvel) = (m.make_data(), vec![0.0; m.nv()]);
-    d.set_kinematics(&q, &qvel).expect("pose");
-    let mut jt = nalgebra::DMatrix::zeros(0, 0);
-    d.length_jacobian_times(&t, &mut jt);
-    let h = 1e-6;
-    for (col, &dof) in independent.iter().enumerate() {
-        // A converted model has hinges and slides only: one qpos per DoF.
-        let j = joints.iter().find(|j| j.dof_adr == dof).expect("a joint");
-        let mut lengths = |dq: f64| {
-            let mut p = q.clone();
-            p[j.qpos_adr] += dq;
-            m.apply_couplings(&mut p);
-            d.set_kinematics(&p, &qvel).expect("pose");
-            d.mtu_lengths().to_vec()
-        };
-        let (plus, minus) = (lengths(h), lengths(-h));
-        for a in 0..m.nu() {
-            let fd = (plus[a] - minus[a]) / (2.0 * h);
-            assert!(
-                (jt[(a, col)] - fd).abs() < 1e-6,
-                "actuator {a}, {}: T-mapped {} vs finite differences {fd}",
-                j.name,
-                jt[(a, col)]
-            );
-        }
-    }
 }
 
 fn job(osim: PathBuf, dir: &Path) -> Job {

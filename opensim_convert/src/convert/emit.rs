@@ -12,6 +12,13 @@ use super::model::{Coordinate, OsimModel};
 pub(super) const TINY_MASS: f64 = 1e-3;
 pub(super) const TINY_INERTIA: f64 = 1e-7;
 
+/// Armature of a twin joint (kg or kg m^2): a twin moves along, or about, the same axis as the
+/// joint it completes, so their degrees of freedom are collinear and the mass matrix would be
+/// singular. A twin can carry a large motion that its joint's quartic cancels (up to 0.14 m on
+/// gait10dof18musc's knee, see `polyfit`): on it this inertia adds under 1e-5 kg m^2 to the
+/// knee's.
+pub(super) const TWIN_ARMATURE: f64 = 1e-6;
+
 /// A moving path point's body: name, constant part of its position, slides (axis index,
 /// joint name, value at the default pose).
 pub(super) type Mover = (String, Vec3, Vec<(usize, String, f64)>);
@@ -87,6 +94,8 @@ pub(super) fn default_feet(
 pub(super) struct Emit<'a> {
     pub(super) model: &'a OsimModel,
     pub(super) mj: &'a [Vec<MjJoint>],
+    /// Per fitted joint with a degree-8 composite: its twins (name, default value).
+    pub(super) twins: &'a BTreeMap<String, Vec<(String, f64)>>,
     pub(super) extras: &'a BTreeMap<String, BodyExtras>,
     pub(super) contact_geoms: &'a BTreeMap<String, Vec<String>>,
     pub(super) coords: &'a BTreeMap<&'a str, &'a Coordinate>,
@@ -161,6 +170,16 @@ impl Emit<'_> {
             }
             let _ = writeln!(out, "{pad}  <joint {attrs}/>");
             qpos.push((m.name.clone(), kinematics::drive_value(&m.drive, self.q0)));
+            // Twins on the same axis and anchor, next to it, so that their values add.
+            for (name, value) in self.twins.get(&m.name).into_iter().flatten() {
+                let _ = writeln!(
+                    out,
+                    "{pad}  <joint name=\"{name}\" type=\"{kind}\" pos=\"{}\" axis=\"{}\" armature=\"{TWIN_ARMATURE}\"/>",
+                    nums(&m.pos),
+                    nums(&m.axis)
+                );
+                qpos.push((name.clone(), *value));
+            }
         }
         self.body_contents(&j.child, depth + 1, out, qpos);
         for (i, c) in self.model.joints.iter().enumerate() {
@@ -230,9 +249,15 @@ impl Emit<'_> {
                 let mut a = [0.0; 3];
                 a[*axis] = 1.0;
                 let a = up.map_or(a, |u| frame::mat_vec(&u.rot, a));
+                let twin = self.twins.values().flatten().any(|(t, _)| t == joint);
+                let armature = if twin {
+                    format!(" armature=\"{TWIN_ARMATURE}\"")
+                } else {
+                    String::new()
+                };
                 let _ = writeln!(
                     out,
-                    "{pad}  <joint name=\"{joint}\" type=\"slide\" axis=\"{}\"/>",
+                    "{pad}  <joint name=\"{joint}\" type=\"slide\" axis=\"{}\"{armature}/>",
                     nums(&a)
                 );
                 qpos.push((joint.clone(), *value));

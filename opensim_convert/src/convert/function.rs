@@ -1,11 +1,12 @@
 //! OpenSim's one-variable functions as they drive joint axes, couplers and moving path points
 //! (`Constant`, `LinearFunction`, `PolynomialFunction`, `SimmSpline`, `NaturalCubicSpline`,
-//! `MultiplierFunction`), and their fit to the quartic that MuJoCo's joint equality takes.
+//! `MultiplierFunction`), and their fit to what MuJoCo's joint equality takes ([`polyfit`]).
 //!
 //! `SimmSpline` is Forsythe, Malcolm & Moler's cubic spline (SIMM's and OpenSim's
 //! `SimmSpline::calcCoefficients`): end conditions from the third divided differences of the
 //! first and last four knots, linear extrapolation with the end slopes.
 
+use super::polyfit::{self, PolyFit};
 use crate::xml::Element;
 
 /// A function of one coordinate.
@@ -156,6 +157,9 @@ impl Function {
                 Some(c.first().copied().unwrap_or(0.0))
             }
             Function::Multiplier(f, k) => f.constant().map(|c| c * k),
+            // Both spline kinds through equal values are that value everywhere (all their
+            // slopes and curvatures vanish): gait2392's moving points write z so.
+            Function::Spline(s) if s.y.iter().all(|&y| y == s.y[0]) => Some(s.y[0]),
             _ => None,
         }
     }
@@ -163,101 +167,29 @@ impl Function {
     /// MuJoCo's polynomial (a0..a4, lowest first) for this function over [lo, hi], with the
     /// largest deviation from it there; exact (error 0) for polynomials up to degree 4.
     pub fn quartic(&self, lo: f64, hi: f64) -> ([f64; 5], f64) {
+        let f = self.fit(lo, hi, f64::INFINITY);
+        (f.quartic, f.max_error)
+    }
+
+    /// The fit MuJoCo's joint equalities can carry ([`polyfit::fit`]): exact for polynomials up
+    /// to degree 4, otherwise a quartic, or the degree-8 composite where the quartic misses by
+    /// more than `composite_above`.
+    pub fn fit(&self, lo: f64, hi: f64, composite_above: f64) -> PolyFit {
+        let exact = |quartic| PolyFit {
+            quartic,
+            twins: None,
+            max_error: 0.0,
+        };
         match self {
-            Function::Constant(c) => ([*c, 0.0, 0.0, 0.0, 0.0], 0.0),
+            Function::Constant(c) => exact([*c, 0.0, 0.0, 0.0, 0.0]),
             Function::Polynomial(c) if c.len() <= 5 => {
                 let mut p = [0.0; 5];
                 p[..c.len()].copy_from_slice(c);
-                (p, 0.0)
+                exact(p)
             }
-            _ => {
-                let p = fit_quartic(&|x| self.value(x), lo, hi);
-                let err = max_deviation(&|x| self.value(x), &p, lo, hi);
-                (p, err)
-            }
+            _ => polyfit::fit(&|x| self.value(x), lo, hi, composite_above),
         }
     }
-}
-
-/// Largest |f(x) - p(x)| on 2001 evenly spaced points of [lo, hi].
-pub fn max_deviation(f: &dyn Fn(f64) -> f64, p: &[f64; 5], lo: f64, hi: f64) -> f64 {
-    (0..=2000)
-        .map(|i| {
-            let x = lo + (hi - lo) * i as f64 / 2000.0;
-            (f(x) - p.iter().rev().fold(0.0, |acc, a| acc * x + a)).abs()
-        })
-        .fold(0.0, f64::max)
-}
-
-/// The quartic closest to f over [lo, hi] in value and slope (Sobolev least squares on 401
-/// evenly spaced points, the slope in units of the driver): a joint equality's slope is what
-/// moment arms and velocities see (docs/opensim.md: gait10dof18musc's vasti moment-arm error
-/// 4.7 -> 3.9 mm RMS against a value-only fit, for 0.1 mm more length error).
-pub fn fit_quartic(f: &dyn Fn(f64) -> f64, lo: f64, hi: f64) -> [f64; 5] {
-    let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo).max(1e-12));
-    // Normal equations in t = (x - c) / h, which keeps them well conditioned.
-    let mut a = [[0.0; 5]; 5];
-    let mut r = [0.0; 5];
-    let n = 401;
-    for i in 0..n {
-        let t = -1.0 + 2.0 * i as f64 / (n - 1) as f64;
-        let y = f(c + h * t);
-        let pw = [1.0, t, t * t, t * t * t, t * t * t * t];
-        // The slope's residual (per unit of the driver, by central differences), weighted
-        // like the value's: moment arms are length derivatives.
-        let d = 1e-4;
-        let slope = (f(c + h * (t + d)) - f(c + h * (t - d))) / (2.0 * d * h);
-        let dpw = [0.0, 1.0, 2.0 * t, 3.0 * t * t, 4.0 * t * t * t].map(|x| x / h);
-        for j in 0..5 {
-            r[j] += pw[j] * y + dpw[j] * slope;
-            for k in 0..5 {
-                a[j][k] += pw[j] * pw[k] + dpw[j] * dpw[k];
-            }
-        }
-    }
-    let s = solve5(a, r);
-    // Expand sum s_k ((x - c)/h)^k into powers of x.
-    let mut p = [0.0; 5];
-    let binom = [
-        [1.0, 0.0, 0.0, 0.0, 0.0],
-        [1.0, 1.0, 0.0, 0.0, 0.0],
-        [1.0, 2.0, 1.0, 0.0, 0.0],
-        [1.0, 3.0, 3.0, 1.0, 0.0],
-        [1.0, 4.0, 6.0, 4.0, 1.0],
-    ];
-    for (k, sk) in s.iter().enumerate() {
-        let scale = sk / h.powi(k as i32);
-        for j in 0..=k {
-            // (x - c)^k = sum_j C(k, j) x^j (-c)^(k-j)
-            p[j] += scale * binom[k][j] * (-c).powi((k - j) as i32);
-        }
-    }
-    p
-}
-
-/// Gaussian elimination with partial pivoting on a 5x5 system.
-fn solve5(mut a: [[f64; 5]; 5], mut b: [f64; 5]) -> [f64; 5] {
-    for col in 0..5 {
-        let piv = (col..5)
-            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
-            .expect("non-empty");
-        a.swap(col, piv);
-        b.swap(col, piv);
-        for row in col + 1..5 {
-            let f = a[row][col] / a[col][col];
-            let pivot_row = a[col];
-            for (x, p) in a[row][col..].iter_mut().zip(&pivot_row[col..]) {
-                *x -= f * p;
-            }
-            b[row] -= f * b[col];
-        }
-    }
-    let mut x = [0.0; 5];
-    for row in (0..5).rev() {
-        let s: f64 = (row + 1..5).map(|k| a[row][k] * x[k]).sum();
-        x[row] = (b[row] - s) / a[row][row];
-    }
-    x
 }
 
 impl Spline {
@@ -408,7 +340,7 @@ mod tests {
     #[test]
     fn quartic_fit_is_exact_for_a_quartic_and_reports_its_error() {
         let q = |x: f64| 0.1 + 0.2 * x - 0.3 * x * x + 0.05 * x.powi(3) - 0.02 * x.powi(4);
-        let p = fit_quartic(&q, -2.0, 0.5);
+        let p = super::polyfit::fit_quartic(&q, -2.0, 0.5);
         let want = [0.1, 0.2, -0.3, 0.05, -0.02];
         for k in 0..5 {
             assert!((p[k] - want[k]).abs() < 1e-9, "{p:?}");

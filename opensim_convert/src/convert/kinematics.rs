@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 
 use super::frame::{self, Transform, Vec3};
 use super::function::Function;
-use super::model::{AxisKind, Joint, OsimModel};
+use super::model::{AxisKind, Joint, OsimModel, PathPoint, PointKind};
 
 /// What sets a MuJoCo joint's value.
 #[derive(Debug, Clone)]
@@ -123,6 +123,31 @@ pub fn default_coordinates(model: &OsimModel) -> BTreeMap<String, f64> {
         }
     }
     q
+}
+
+/// The default coordinates with `name` at `value`, couplers followed.
+pub fn coordinates_with(model: &OsimModel, name: &str, value: f64) -> BTreeMap<String, f64> {
+    let mut q = default_coordinates(model);
+    q.insert(name.to_owned(), value);
+    for _ in 0..model.couplers.len() {
+        for c in &model.couplers {
+            if let Some(&x) = q.get(&c.independent) {
+                q.insert(c.dependent.clone(), c.function.value(x));
+            }
+        }
+    }
+    q
+}
+
+/// A path point's location in its body at coordinate values `q` (a moving point's functions
+/// evaluated there).
+pub fn point_location(p: &PathPoint, q: &BTreeMap<String, f64>) -> Vec3 {
+    match &p.kind {
+        PointKind::Moving(parts) => parts
+            .clone()
+            .map(|(c, f)| f.value(c.and_then(|c| q.get(&c).copied()).unwrap_or(0.0))),
+        _ => p.location,
+    }
 }
 
 /// The value of a MuJoCo joint at coordinate values `q`.

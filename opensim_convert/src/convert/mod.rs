@@ -3,10 +3,12 @@
 //! musculotendon lengths lives in musclebench (`mjcf from-osim --report`), which has MuJoCo.
 
 mod emit;
+mod equalities;
 pub mod frame;
 pub mod function;
 pub mod kinematics;
 pub mod model;
+pub mod polyfit;
 mod read;
 mod read_parts;
 mod wraps;

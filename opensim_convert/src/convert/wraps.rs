@@ -1,16 +1,18 @@
 //! Wrap objects as MuJoCo wrapping geoms, and which path segment each acts on.
 //!
 //! MuJoCo wraps a spatial tendon around a geom placed between two of its sites, one geom per
-//! segment; OpenSim lets a wrap act on any segment of its point range. Each wrap goes on the
-//! segment (within its range) that passes closest to it at the default pose, the most engaged
-//! wraps choosing first. Cylinders are infinite in MuJoCo (finite in OpenSim).
+//! segment; OpenSim lets a wrap act on any one segment of its point range, chosen pose by pose.
+//! Each wrap goes on the segment (within its range) that passes closest to it at the default
+//! pose, the most engaged wraps choosing first, and then on the segments of its range that no
+//! wrap took. Cylinders are infinite in MuJoCo (finite in OpenSim). Conditional path points
+//! become one-sided via points ([`via_cylinder`]).
 
 use std::collections::{BTreeMap, BTreeSet};
 
 use super::emit::{BodyExtras, num, nums, pose_attrs, y_up_to_z_up};
 use super::frame::{self, Transform, Vec3};
-use super::kinematics::{Drive, MjJoint};
-use super::model::{MusclePath, OsimModel, PathPoint, WrapObject, WrapShape};
+use super::kinematics::{self, Drive, MjJoint};
+use super::model::{MusclePath, OsimModel, PathPoint, PointKind, WrapObject, WrapShape};
 
 /// Wrap geom name, wrap object and side site (if its quadrant is enforced), by OpenSim wrap
 /// name.
@@ -141,8 +143,8 @@ pub(super) fn place(
     notes: &mut Vec<String>,
 ) -> BTreeMap<usize, String> {
     let m = &mp.muscle;
-    // Wraps onto segments: each on the segment (within its range) that passes closest to
-    // it at the default pose; MuJoCo takes one wrap per segment, so the most engaged wraps
+    // Wraps onto segments: each first on the segment (within its range) that passes closest
+    // to it at the default pose; MuJoCo takes one wrap per segment, so the most engaged wraps
     // choose first.
     let mut choices: Vec<(f64, usize, usize)> = Vec::new(); // (clearance, segment, wrap)
     let mut wraps = Vec::new();
@@ -185,6 +187,18 @@ pub(super) fn place(
             .unwrap_or_default();
         on_segment.insert(s, format!("<geom geom=\"{}\"{side}/>", wraps[k].1));
         placed_wraps.insert(k);
+    }
+    // OpenSim wraps, pose by pose, the first segment of the range that cuts the wrap (or the
+    // one it lengthens least); a MuJoCo path cannot switch, so each wrap also goes on every
+    // other segment of its range left free, without a side site: MuJoCo wraps a segment there
+    // only where it cuts the surface, as OpenSim would. Where two segments cut it at once,
+    // MuJoCo wraps both and OpenSim the first. On Rajagopal2016 this brings the vasti and
+    // gluteus maximus 3 within target (docs/opensim.md).
+    for &(_, s, k) in &choices {
+        if let std::collections::btree_map::Entry::Vacant(free) = on_segment.entry(s) {
+            free.insert(format!("<geom geom=\"{}\"/>", wraps[k].1));
+            placed_wraps.insert(k);
+        }
     }
     for (k, (pw, _, _)) in wraps.iter().enumerate() {
         if !placed_wraps.contains(&k) {
@@ -260,31 +274,159 @@ pub(super) fn hinge_axis_world(
     ))
 }
 
-/// A wrap cylinder standing for conditional point `p` (see `convert`): about the axis of
-/// `coordinate`'s hinge, through the point, in the point's body. Returns the geom's name, or
-/// none when the coordinate has no hinge of its own.
-pub(super) fn conditional_cylinder(
+/// What placing a muscle's one-sided via points needs: its path, its sites so far (name, world
+/// position at the default pose, 1-based OpenSim point index) and the coordinates' ranges.
+pub(super) struct Vias<'a> {
+    pub(super) model: &'a OsimModel,
+    pub(super) mj: &'a [Vec<MjJoint>],
+    pub(super) path: &'a MusclePath,
+    pub(super) sites: &'a [(String, Vec3, usize)],
+    pub(super) range: &'a dyn Fn(&str) -> [f64; 2],
+}
+
+impl Vias<'_> {
+    /// Puts each conditional point of `points` (where in `sites` it would be, the point, its
+    /// coordinate) on its segment as a one-sided via point ([`via_cylinder`]), the bend's side
+    /// taken mid-way through the point's active range; a point whose segment already has a wrap,
+    /// or that cannot be one, is dropped with a note.
+    pub(super) fn place(
+        &self,
+        points: &[(usize, &PathPoint, &str)],
+        on_segment: &mut BTreeMap<usize, String>,
+        extras: &mut BTreeMap<String, BodyExtras>,
+        notes: &mut Vec<String>,
+    ) {
+        let sites = self.sites;
+        for &(at, p, coordinate) in points {
+            let Some(seg) = at.checked_sub(1).filter(|&s| s + 1 < sites.len()) else {
+                continue;
+            };
+            let lost = |why: &str| {
+                format!(
+                    "conditional point `{}` of `{}`: {why}; dropped",
+                    p.name, self.path.muscle.name
+                )
+            };
+            if on_segment.contains_key(&seg) {
+                notes.push(lost("its segment already has a wrap"));
+                continue;
+            }
+            let PointKind::Conditional { range, .. } = &p.kind else {
+                unreachable!("conditional points only")
+            };
+            let [lo, hi] = (self.range)(coordinate);
+            let mid = 0.5 * (range[0].max(lo) + range[1].min(hi));
+            let q = kinematics::coordinates_with(self.model, coordinate, mid);
+            let poses = kinematics::body_poses(self.model, &q);
+            let at = |s: usize| {
+                let n = &self.path.points[sites[s].2 - 1];
+                let x = kinematics::point_location(n, &q);
+                poses.get(&n.body).map_or(x, |b| b.apply(x))
+            };
+            let ends = [at(seg), at(seg + 1)];
+            match via_cylinder(self.model, self.mj, &poses, p, coordinate, ends, extras) {
+                Some((g, side)) => {
+                    on_segment.insert(seg, format!("<geom geom=\"{g}\" sidesite=\"{side}\"/>"));
+                }
+                None => notes.push(lost(
+                    "its coordinate has no hinge of its own, or it lies on its neighbours' chord",
+                )),
+            }
+        }
+    }
+}
+
+/// Radius of the cylinder of a one-sided via point (m): small enough that the path passes
+/// within it of the point, large enough for MuJoCo's wrapping to stay well conditioned.
+pub(super) const VIA_RADIUS: f64 = 5e-4;
+
+/// A one-sided via point standing for conditional point `p`, whose neighbours on the path lie
+/// at `prev` and `next` (ground frame, default pose): a cylinder of [`VIA_RADIUS`] at the point
+/// along `coordinate`'s hinge axis, with a side site 2 mm from it on the bend's outer side.
+/// MuJoCo then bends the path over the point when the straight path would pass on the inner
+/// side, and leaves it straight otherwise: the point acts while it bends the path, which is
+/// where OpenSim's range puts it when that range follows the geometry.
+///
+/// The side site's direction: MuJoCo wraps when the point of the straight segment nearest the
+/// axis lies opposite the side site (`wrap_circle`). Once the joint turns the segment past
+/// square to the nearer neighbour Q, that nearest point is Q itself, on the chord's side of the
+/// point whichever way the segment turned; a side site straight out from the chord would wrap
+/// the path back over the point there. Outward but square to the point-Q line, tilted 3 deg
+/// towards Q, it wraps only while the nearest point is inside the segment and on the inner side.
+/// Returns the geom's and the side site's names, or none when the coordinate has no hinge of
+/// its own or the point lies on the chord.
+pub(super) fn via_cylinder(
     model: &OsimModel,
     mj: &[Vec<MjJoint>],
     poses: &BTreeMap<String, Transform>,
     p: &PathPoint,
     coordinate: &str,
+    [prev, next]: [Vec3; 2],
     extras: &mut BTreeMap<String, BodyExtras>,
-) -> Option<String> {
-    let (anchor_w, axis_w) = hinge_axis_world(model, mj, poses, coordinate)?;
-    let to_body = poses.get(&p.body)?.inverse();
-    let axis = frame::mat_vec(&to_body.rot, axis_w);
-    let anchor = to_body.apply(anchor_w);
-    let along = frame::dot(frame::sub(p.location, anchor), axis);
-    let centre = frame::add(anchor, frame::scale(axis, along));
-    let radius = frame::norm(frame::sub(p.location, centre));
-    if radius < 1e-4 {
+) -> Option<(String, String)> {
+    let (_, axis_w) = hinge_axis_world(model, mj, poses, coordinate)?;
+    let body = poses.get(&p.body)?;
+    let at = body.apply(p.location);
+    // The bend's outward direction, across the hinge axis.
+    let chord = frame::sub(next, prev);
+    let t = frame::dot(frame::sub(at, prev), chord) / frame::dot(chord, chord).max(1e-18);
+    let off = frame::sub(at, frame::add(prev, frame::scale(chord, t)));
+    let off = frame::sub(off, frame::scale(axis_w, frame::dot(off, axis_w)));
+    if frame::norm(off) < 1e-4 {
         return None;
     }
-    // The cylinder's z along the joint axis.
+    let across = |v: Vec3| frame::sub(v, frame::scale(axis_w, frame::dot(v, axis_w)));
+    let unit = |v: Vec3| frame::scale(v, 1.0 / frame::norm(v).max(1e-18));
+    let near = if frame::norm(frame::sub(prev, at)) <= frame::norm(frame::sub(next, at)) {
+        prev
+    } else {
+        next
+    };
+    let e = unit(across(frame::sub(near, at)));
+    let square = frame::sub(off, frame::scale(e, frame::dot(off, e)));
+    if frame::norm(square) < 1e-6 {
+        return None;
+    }
+    let tilt = 3f64.to_radians();
+    let out_w = frame::add(
+        frame::scale(unit(square), tilt.cos()),
+        frame::scale(e, tilt.sin()),
+    );
+    let to_body = body.inverse();
+    let axis = frame::mat_vec(&to_body.rot, axis_w);
+    let out = frame::mat_vec(&to_body.rot, out_w);
+    let name = format!("{}-via", p.name);
+    let side = format!("{}-via-side", p.name);
+    let x = Transform {
+        rot: z_along(axis),
+        pos: p.location,
+    };
+    let ground = p.body == model.bodies[0].name;
+    let x = if ground { y_up_to_z_up().then(&x) } else { x };
+    let side_at = frame::add(p.location, frame::scale(out, 2e-3));
+    let side_at = if ground {
+        y_up_to_z_up().apply(side_at)
+    } else {
+        side_at
+    };
+    let e = extras.entry(p.body.clone()).or_default();
+    e.geoms.push(format!(
+        "<geom name=\"{name}\" type=\"cylinder\" size=\"{} 0.01\"{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".9 .6 .4 .3\"/>",
+        num(VIA_RADIUS),
+        pose_attrs(&x)
+    ));
+    e.geoms.push(format!(
+        "<site name=\"{side}\" pos=\"{}\" group=\"4\"/>",
+        nums(&side_at)
+    ));
+    Some((name, side))
+}
+
+/// The rotation that takes z to the unit vector `axis`.
+fn z_along(axis: Vec3) -> frame::Mat3 {
     let z = [0.0, 0.0, 1.0];
     let c = frame::cross(z, axis);
-    let rot = if frame::norm(c) < 1e-12 {
+    if frame::norm(c) < 1e-12 {
         if axis[2] > 0.0 {
             frame::IDENTITY
         } else {
@@ -292,18 +434,5 @@ pub(super) fn conditional_cylinder(
         }
     } else {
         frame::axis_angle(c, frame::dot(z, axis).clamp(-1.0, 1.0).acos())
-    };
-    let name = format!("{}-cylinder", p.name);
-    let x = Transform { rot, pos: centre };
-    let x = if p.body == model.bodies[0].name {
-        y_up_to_z_up().then(&x)
-    } else {
-        x
-    };
-    extras.entry(p.body.clone()).or_default().geoms.push(format!(
-        "<geom name=\"{name}\" type=\"cylinder\" size=\"{} 0.05\"{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".9 .6 .4 .3\"/>",
-        num(radius),
-        pose_attrs(&x)
-    ));
-    Some(name)
+    }
 }

@@ -18,10 +18,12 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
 use super::emit::{BodyExtras, Emit, TINY_MASS, default_feet, num, nums, pose_attrs, y_up_to_z_up};
+use super::equalities::{Equalities, composite_budget};
 use super::frame::{self, Transform, Vec3};
 use super::function::Function;
 use super::kinematics::{self, Drive};
 use super::model::{ContactShape, Coordinate, OsimModel, PointKind};
+use super::polyfit::{COMPOSITE_ABOVE_M, COMPOSITE_ABOVE_RAD, PolyFit};
 use super::wraps;
 use crate::osim::OsimError;
 
@@ -32,9 +34,11 @@ pub struct Fit {
     pub joint: String,
     /// The coordinate that drives it.
     pub driver: String,
-    /// Largest |OpenSim function - quartic| over the driver's range (m or rad).
+    /// Largest |OpenSim function - fit| over the driver's range (m or rad).
     pub max_error: f64,
     pub slide: bool,
+    /// 4, or 8 for the composite through helper joints ([`super::polyfit`]).
+    pub degree: usize,
 }
 
 /// The converted model.
@@ -48,12 +52,6 @@ pub struct Conversion {
     pub default_qpos: Vec<(String, f64)>,
     /// Muscle name -> its tendon's name.
     pub tendons: Vec<(String, String)>,
-}
-
-struct Equality {
-    joint1: String,
-    joint2: Option<String>,
-    polycoef: [f64; 5],
 }
 
 /// Choices the conversion leaves to the caller.
@@ -134,41 +132,55 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
         }
         None => own_range(c),
     };
-    let mut equalities: Vec<Equality> = Vec::new();
-    let fitted = |joint: &str, driver: &str, f: &Function, slide: bool, fits: &mut Vec<Fit>| {
-        let [lo, hi] = range_of(driver);
-        let (p, e) = f.quartic(lo, hi);
-        if e > 0.0 {
+    let q0 = kinematics::default_coordinates(model);
+    let mut equalities = Equalities::default();
+    // A coupler's dependent is a coordinate, whose joint must hold the coupler's value itself:
+    // quartic only. Axes and moving points may take the composite.
+    let fitted = |joint: &str,
+                  driver: &str,
+                  f: &Function,
+                  slide: bool,
+                  composite: bool,
+                  fits: &mut Vec<Fit>|
+     -> (PolyFit, [f64; 2]) {
+        let range = range_of(driver);
+        let above = match (composite, slide) {
+            (false, _) => f64::INFINITY,
+            (true, true) => COMPOSITE_ABOVE_M,
+            (true, false) => COMPOSITE_ABOVE_RAD,
+        };
+        let fit = f.fit(range[0], range[1], above);
+        if fit.max_error > 0.0 {
             fits.push(Fit {
                 joint: joint.to_owned(),
                 driver: driver.to_owned(),
-                max_error: e,
+                max_error: fit.max_error,
                 slide,
+                degree: if fit.twins.is_some() { 8 } else { 4 },
             });
         }
-        p
+        (fit, range)
+    };
+    let x0 = |c: &str| q0.get(c).copied().unwrap_or(0.0);
+    // How far a joint's quartic misses, in units of the composite's threshold (0 where
+    // within), so that slides and hinges compare.
+    let quartic_miss = |drive: &Drive, slide: bool| match drive {
+        Drive::Dependent(c, f) => {
+            let [lo, hi] = range_of(c);
+            let above = if slide {
+                COMPOSITE_ABOVE_M
+            } else {
+                COMPOSITE_ABOVE_RAD
+            };
+            let miss = f.quartic(lo, hi).1 / above;
+            if miss > 1.0 { miss } else { 0.0 }
+        }
+        _ => 0.0,
     };
 
     // Couplers, in dependency order (a driver before what it drives).
-    let mut order: Vec<usize> = Vec::new();
-    let mut placed: BTreeSet<&str> = BTreeSet::new();
-    while order.len() < model.couplers.len() {
-        let before = order.len();
-        for (i, c) in model.couplers.iter().enumerate() {
-            let pending = model.couplers.iter().any(|o| o.dependent == c.independent)
-                && !placed.contains(c.independent.as_str());
-            if !order.contains(&i) && !pending {
-                order.push(i);
-                placed.insert(c.dependent.as_str());
-            }
-        }
-        if order.len() == before {
-            return Err(err(
-                model.couplers[0].line,
-                "coupler constraints form a cycle".into(),
-            ));
-        }
-    }
+    let order = super::equalities::coupler_order(model)
+        .map_err(|line| err(line, "coupler constraints form a cycle".into()))?;
     for &i in &order {
         let c = &model.couplers[i];
         for name in [&c.dependent, &c.independent] {
@@ -179,38 +191,38 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                 ));
             }
         }
-        let p = fitted(&c.dependent, &c.independent, &c.function, false, &mut fits);
-        equalities.push(Equality {
-            joint1: c.dependent.clone(),
-            joint2: Some(c.independent.clone()),
-            polycoef: p,
-        });
+        let (fit, range) = fitted(
+            &c.dependent,
+            &c.independent,
+            &c.function,
+            false,
+            false,
+            &mut fits,
+        );
+        let x = x0(&c.independent);
+        equalities.fitted(&c.dependent, &c.independent, &fit, range, x);
     }
     for c in coords
         .values()
         .filter(|c| c.locked && primaries.contains(c.name.as_str()))
     {
-        equalities.push(Equality {
-            joint1: c.name.clone(),
-            joint2: None,
-            polycoef: [c.default, 0.0, 0.0, 0.0, 0.0],
-        });
+        equalities.fixed(&c.name, c.default);
     }
-    for m in mj.iter().flatten() {
-        match &m.drive {
-            Drive::Primary(_) => {}
-            Drive::Fixed(v) => equalities.push(Equality {
-                joint1: m.name.clone(),
-                joint2: None,
-                polycoef: [*v, 0.0, 0.0, 0.0, 0.0],
-            }),
-            Drive::Dependent(c, f) => {
-                let p = fitted(&m.name, c, f, m.slide, &mut fits);
-                equalities.push(Equality {
-                    joint1: m.name.clone(),
-                    joint2: Some(c.clone()),
-                    polycoef: p,
-                });
+    for body in &mj {
+        let misses: Vec<f64> = body
+            .iter()
+            .map(|m| quartic_miss(&m.drive, m.slide))
+            .collect();
+        let composite = composite_budget(&misses, body.len());
+        for (m, composite) in body.iter().zip(composite) {
+            match &m.drive {
+                Drive::Primary(_) => {}
+                Drive::Fixed(v) => equalities.fixed(&m.name, *v),
+                Drive::Dependent(c, f) => {
+                    // Twins, if any, are emitted next to the joint (Emit::body).
+                    let (fit, range) = fitted(&m.name, c, f, m.slide, composite, &mut fits);
+                    equalities.fitted(&m.name, c, &fit, range, x0(c));
+                }
             }
         }
     }
@@ -249,7 +261,6 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
     let body_exists = |b: &str| model.bodies.iter().any(|x| x.name == b);
 
     // Default pose, for choosing where wraps act.
-    let q0 = kinematics::default_coordinates(model);
     let poses = kinematics::body_poses(model, &q0);
     let world = |body: &str, p: Vec3| poses.get(body).map(|x| x.apply(p)).unwrap_or(p);
 
@@ -282,38 +293,9 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
         let m = &mp.muscle;
         // (site name, world position at default pose, 1-based index in the OpenSim path)
         let mut sites: Vec<(String, Vec3, usize)> = Vec::new();
-        // Conditional points left out: (where in `sites` they would be, point, coordinate).
-        let mut dropped = Vec::new();
-        // Where a conditional point's neighbours lie outside the cylinder about its
-        // coordinate's hinge through it, the cylinder stands in for the point (MuJoCo wraps
-        // only between sites outside the surface).
-        let cylinder_ok: Vec<bool> = (0..mp.points.len())
-            .map(|k| {
-                let PointKind::Conditional { coordinate, .. } = &mp.points[k].kind else {
-                    return false;
-                };
-                let Some((anchor, axis)) = wraps::hinge_axis_world(model, &mj, &poses, coordinate)
-                else {
-                    return false;
-                };
-                let off_axis = |q: &super::model::PathPoint| {
-                    let at = match &q.kind {
-                        PointKind::Moving(parts) => parts.clone().map(|(c, f)| {
-                            f.value(c.and_then(|c| q0.get(&c).copied()).unwrap_or(0.0))
-                        }),
-                        _ => q.location,
-                    };
-                    let d = frame::sub(world(&q.body, at), anchor);
-                    frame::norm(frame::sub(d, frame::scale(axis, frame::dot(d, axis))))
-                };
-                let r = off_axis(&mp.points[k]);
-                let outside = |j: Option<usize>| {
-                    j.and_then(|j| mp.points.get(j))
-                        .is_some_and(|q| off_axis(q) > 1.05 * r)
-                };
-                outside(k.checked_sub(1)) && outside(Some(k + 1))
-            })
-            .collect();
+        // Conditional points that become one-sided via points: (where in `sites` they would
+        // be, point, coordinate).
+        let mut via_points = Vec::new();
         for (k, p) in mp.points.iter().enumerate() {
             if !body_exists(&p.body) {
                 return Err(err(
@@ -332,16 +314,18 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
             match &p.kind {
                 PointKind::Fixed => {}
                 PointKind::Conditional { coordinate, range } => {
-                    // A wrap cylinder where one can stand in for the point; otherwise the point
-                    // is kept when active at the default pose, where gait spends most time.
+                    // A one-sided via point, which needs a neighbour on each side; at an end of
+                    // the path the point is kept when active at the default pose, where gait
+                    // spends most time.
                     let x = q0.get(coordinate).copied().unwrap_or(0.0);
                     let active = range[0] <= x && x <= range[1];
-                    let what = if cylinder_ok[k] {
-                        "a wrap cylinder about the coordinate's hinge axis through it"
-                    } else if active {
-                        "always on (a neighbour lies inside a cylinder through it)"
-                    } else {
-                        "dropped (a neighbour lies inside a cylinder through it)"
+                    let via = k > 0 && k + 1 < mp.points.len();
+                    let what = match (via, active) {
+                        (true, _) => {
+                            "a one-sided via point: a 0.5 mm cylinder at it along the coordinate's hinge axis with a side site, which bends the path over the point where the point would bend it"
+                        }
+                        (false, true) => "always on (at an end of the path)",
+                        (false, false) => "dropped (at an end of the path)",
                     };
                     notes.push(format!(
                         "conditional point `{}` of `{}` (active for {coordinate} in [{:.3}, {:.3}], {} at the default {x}) is {what}",
@@ -351,8 +335,8 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                         range[1],
                         if active { "active" } else { "inactive" },
                     ));
-                    if cylinder_ok[k] {
-                        dropped.push((sites.len(), p, coordinate.as_str()));
+                    if via {
+                        via_points.push((sites.len(), p, coordinate.as_str()));
                         continue;
                     }
                     if !active {
@@ -364,6 +348,16 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                     let mut constant = [0.0; 3];
                     let mut slides = Vec::new();
                     let mut at_default = [0.0; 3];
+                    let drives = parts.clone().map(|(c, f)| match (c, f.constant()) {
+                        (Some(c), None) => Drive::Dependent(c, f),
+                        _ => Drive::Fixed(0.0),
+                    });
+                    let misses = drives.clone().map(|d| quartic_miss(&d, true));
+                    let moving = drives
+                        .iter()
+                        .filter(|d| matches!(d, Drive::Dependent(..)))
+                        .count();
+                    let composite = composite_budget(&misses, moving);
                     for (axis, (coord, f)) in parts.iter().enumerate() {
                         let x = coord
                             .as_ref()
@@ -383,13 +377,12 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                                     ));
                                 }
                                 let joint = format!("{name}_{}", ["x", "y", "z"][axis]);
-                                let poly = fitted(&joint, c, f, true, &mut fits);
-                                equalities.push(Equality {
-                                    joint1: joint.clone(),
-                                    joint2: Some(c.clone()),
-                                    polycoef: poly,
-                                });
+                                let (fit, range) =
+                                    fitted(&joint, c, f, true, composite[axis], &mut fits);
+                                let twins = equalities.fitted(&joint, c, &fit, range, x0(c));
                                 slides.push((axis, joint, at_default[axis]));
+                                // The twins add along the same axis.
+                                slides.extend(twins.into_iter().map(|(t, v)| (axis, t, v)));
                             }
                             _ => constant[axis] = f.value(x),
                         }
@@ -412,27 +405,14 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
             sites.push((name, world(&p.body, p.location), k + 1));
         }
         let mut on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut notes);
-        // The cylinders standing for conditional points: the path bends over one when the
-        // joint turns far enough for the straight path to pass inside it, as the point
-        // switches on in OpenSim.
-        for &(at, p, coordinate) in &dropped {
-            let Some(seg) = at.checked_sub(1).filter(|&s| s + 1 < sites.len()) else {
-                continue;
-            };
-            if on_segment.contains_key(&seg) {
-                notes.push(format!(
-                    "conditional point `{}` of `{}`: its segment already has a wrap; no cylinder for it",
-                    p.name, mp.muscle.name
-                ));
-                continue;
-            }
-            let Some(geom) =
-                wraps::conditional_cylinder(model, &mj, &poses, p, coordinate, &mut extras)
-            else {
-                continue;
-            };
-            on_segment.insert(seg, format!("<geom geom=\"{geom}\"/>"));
-        }
+        let vias = wraps::Vias {
+            model,
+            mj: &mj,
+            path: mp,
+            sites: &sites,
+            range: &own_range,
+        };
+        vias.place(&via_points, &mut on_segment, &mut extras, &mut notes);
         let tendon = format!("{}_tendon", m.name);
         let _ = writeln!(tendons_xml, "    <spatial name=\"{tendon}\">");
         for (s, (site, _, _)) in sites.iter().enumerate() {
@@ -539,10 +519,34 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
     let _ = writeln!(out, "  <option gravity=\"{}\"/>", nums(&g));
     out.push_str("  <default>\n    <site size=\"0.005\" rgba=\".9 .2 .2 1\"/>\n    <tendon width=\"0.003\" rgba=\".8 .2 .2 1\"/>\n  </default>\n");
     out.push_str("  <worldbody>\n");
+    // Composite helpers ride, as hinges of their own, on the body their driver moves.
+    for (driver, helpers) in &equalities.helpers {
+        let home = model
+            .joints
+            .iter()
+            .zip(&mj)
+            .find(|(_, js)| {
+                js.iter()
+                    .any(|m| matches!(&m.drive, Drive::Primary(c) if c == driver))
+            })
+            .map(|(j, _)| j.child.clone())
+            .or_else(|| {
+                virtual_coords
+                    .iter()
+                    .find(|(_, c)| &c.name == driver)
+                    .map(|(p, _)| p.clone())
+            })
+            .unwrap_or_else(|| ground.clone());
+        for (name, value) in helpers {
+            let e = extras.entry(home.clone()).or_default();
+            e.coordinates.push((name.clone(), None, *value));
+        }
+    }
     let mut qpos = Vec::new();
     let ctx = Emit {
         model,
         mj: &mj,
+        twins: &equalities.twins,
         extras: &extras,
         contact_geoms: &contact_geoms,
         coords: &coords,
@@ -557,9 +561,9 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
     }
     notes.extend(ctx.notes.into_inner());
     out.push_str("  </worldbody>\n");
-    if !equalities.is_empty() {
+    if !equalities.list.is_empty() {
         out.push_str("  <equality>\n");
-        for e in &equalities {
+        for e in &equalities.list {
             let j2 = e
                 .joint2
                 .as_ref()

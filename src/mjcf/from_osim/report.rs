@@ -30,14 +30,18 @@ pub fn report_markdown(c: &Converted, errors: Option<&[PathError]>) -> String {
     for n in &c.conversion.notes {
         let _ = writeln!(s, "- {n}");
     }
-    s.push_str("\n## Polynomial fits (MuJoCo joint equalities, quartic)\n\n| joint | driven by | max error |\n|---|---|---|\n");
+    s.push_str("\n## Polynomial fits (MuJoCo joint equalities)\n\nA quartic of the driver, or degree 8: the quartic plus two twin joints on the same axis driven through helper joints (where the quartic misses by more than 0.05 mm or 0.5 mrad and the body has room):\n\n| joint | driven by | degree | max error |\n|---|---|---|---|\n");
     for f in &c.conversion.fits {
         let (v, unit) = if f.slide {
             (f.max_error * 1e3, "mm")
         } else {
             (f.max_error.to_degrees(), "deg")
         };
-        let _ = writeln!(s, "| {} | {} | {v:.3} {unit} |", f.joint, f.driver);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {v:.3} {unit} |",
+            f.joint, f.driver, f.degree
+        );
     }
     s.push_str(
         "\n## MuJoCo muscles\n\nlengthrange from sweeping the free coordinates; range = (lengthrange - tendon_slack_length) / optimal_fiber_length; lmin, lmax, fpmax fitted to the Millard curves (osim_gains), with the RMS misfit in normalised force:\n\n| muscle | lengthrange (m) | range | lmin | lmax | fpmax | fvmax | active RMS | passive RMS |\n|---|---|---|---|---|---|---|---|---|\n",
