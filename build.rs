@@ -112,16 +112,24 @@ fn main() {
 }
 
 /// Hash of the code that builds derived and converted models (`src/mjcf`, `src/sim`,
-/// `opensim_convert/src/convert`), so models cached
+/// `opensim_convert/src/convert`, with their subfolders), so models cached
 /// under `.cache/models/` are rebuilt whenever that code changes.
 fn edit_code_hash() -> String {
     use sha2::{Digest, Sha256};
+    fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, files);
+            } else {
+                files.push(p);
+            }
+        }
+    }
     let mut files = Vec::new();
     for dir in ["src/mjcf", "src/sim", "opensim_convert/src/convert"] {
         println!("cargo::rerun-if-changed={dir}");
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            files.extend(entries.filter_map(|e| e.ok()).map(|e| e.path()));
-        }
+        walk(Path::new(dir), &mut files);
     }
     files.sort();
     let mut h = Sha256::new();
