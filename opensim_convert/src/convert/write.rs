@@ -4,15 +4,17 @@
 //!   turned Y-up to Z-up at the ground;
 //! - every spatial-transform axis becomes a hinge or slide ([`super::kinematics`]); an axis that
 //!   is not its coordinate's own joint, a coupler, a locked coordinate and a moving path point's
-//!   component become joint equalities whose quartic is fitted to the OpenSim function
-//!   (MuJoCo's `polycoef` takes degree 4 at most), with the fit's largest error reported;
-//! - muscle paths become spatial tendons through sites; a conditional point is kept when
-//!   it is active at the default pose and no wrap cylinder can stand in for it (MuJoCo paths
-//!   cannot switch; the cylinder is about its coordinate's hinge axis through the point); a moving
-//!   point rides on a massless-in-effect body with coupled slides;
+//!   component become joint equalities fitted to the OpenSim function (MuJoCo's `polycoef`
+//!   takes degree 4 at most; where a quartic misses, degree 8 through helper joints, see
+//!   [`super::polyfit`]), with the fit's largest error reported;
+//! - muscle paths become spatial tendons through sites; a conditional point between two others
+//!   becomes a one-sided via point (MuJoCo paths cannot switch, `wraps::via_cylinder`),
+//!   one at an end of the path is kept when active at the default pose; a moving point rides on
+//!   a massless-in-effect body with coupled slides;
 //! - wrap cylinders and spheres become wrapping geoms (MuJoCo cylinders are infinite), placed
-//!   on the path segment that passes closest to them at the default pose (OpenSim's quadrant is
-//!   not enforced, see below); ellipsoids become spheres, tori are dropped, each noted.
+//!   on the path segment that passes closest to them at the default pose and on the free
+//!   segments of their range (OpenSim's quadrant is not enforced, see `wraps`); ellipsoids
+//!   become spheres, tori are dropped, each noted.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
