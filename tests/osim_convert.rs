@@ -333,6 +333,52 @@ fn bad_osim_files_are_refused_with_file_and_line() {
     assert!(err.contains("absent.osim"), "{err}");
 }
 
+/// A conditional point can be a one-sided via point only about a hinge of its coordinate's own;
+/// driven by a translation (here gastroc's femoral point, rewired to the pelvis's tx, a slide),
+/// it stays a site, kept because it is active at the default pose, and the note says why.
+#[test]
+fn a_conditional_point_without_a_hinge_stays_a_site() {
+    let text = std::fs::read_to_string(shared(
+        "opensim-models/Gait10dof18musc/gait10dof18musc.osim",
+    ))
+    .unwrap();
+    let at = text
+        .find("<ConditionalPathPoint name=\"med_gas_r-P2\">")
+        .unwrap();
+    let rest = &text[at..];
+    let socket = "<socket_coordinate>/jointset/knee_r/knee_angle_r</socket_coordinate>";
+    let k = rest.find(socket).unwrap();
+    let bad = format!(
+        "{}{}<socket_coordinate>/jointset/ground_pelvis/pelvis_tx</socket_coordinate>{}",
+        &text[..at],
+        &rest[..k],
+        &rest[k + socket.len()..]
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rewired.osim");
+    std::fs::write(&path, bad).unwrap();
+    let c = from_osim::from_osim(&path).unwrap();
+    let note = c
+        .conversion
+        .notes
+        .iter()
+        .find(|n| n.contains("`med_gas_r-P2`"))
+        .unwrap();
+    assert!(
+        note.contains("always on") && note.contains("no hinge of its own"),
+        "{note}"
+    );
+    let tendon = c.doc.to_xml();
+    let start = tendon.find("<spatial name=\"gastroc_r_tendon\">").unwrap();
+    let end = start + tendon[start..].find("</spatial>").unwrap();
+    assert!(tendon[start..end].contains("<site site=\"gastroc_r-med_gas_r-P2\"/>"));
+    assert!(!tendon[start..end].contains("-via"));
+    // Its left twin, untouched, is a via point.
+    let start = tendon.find("<spatial name=\"gastroc_l_tendon\">").unwrap();
+    let end = start + tendon[start..].find("</spatial>").unwrap();
+    assert!(tendon[start..end].contains("sidesite=\"gastroc_l-med_gas_l-P2-via-side\""));
+}
+
 /// A synthetic OpenSim 4 model with one of each standard joint type, chained, with offset
 /// frames on both sides of every joint.
 fn synthetic_joints_osim() -> String {

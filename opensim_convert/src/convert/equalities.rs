@@ -4,6 +4,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use super::function::Function;
 use super::model::OsimModel;
 use super::polyfit::{self, PolyFit};
 
@@ -110,6 +111,13 @@ pub(super) fn coupler_order(model: &OsimModel) -> Result<Vec<usize>, usize> {
         }
     }
     Ok(order)
+}
+
+/// How far `f`'s quartic over `range` misses, in units of the composite's threshold (0 where
+/// within), so that slides and hinges compare.
+pub(super) fn quartic_miss(f: &Function, [lo, hi]: [f64; 2], slide: bool) -> f64 {
+    let miss = f.quartic(lo, hi).1 / polyfit::composite_above(slide);
+    if miss > 1.0 { miss } else { 0.0 }
 }
 
 /// MuJoCo's limit on the degrees of freedom of one body.

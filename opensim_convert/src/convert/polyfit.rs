@@ -25,6 +25,15 @@ pub const COMPOSITE_ABOVE_M: f64 = 5e-5;
 /// Hinges whose quartic misses by more than this get the degree-8 composite (rad).
 pub const COMPOSITE_ABOVE_RAD: f64 = 5e-4;
 
+/// The composite's threshold for a slide (m) or a hinge (rad).
+pub fn composite_above(slide: bool) -> f64 {
+    if slide {
+        COMPOSITE_ABOVE_M
+    } else {
+        COMPOSITE_ABOVE_RAD
+    }
+}
+
 /// A function fitted over its driver's range.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolyFit {

@@ -5,7 +5,7 @@
 //! Each wrap goes on the segment (within its range) that passes closest to it at the default
 //! pose, the most engaged wraps choosing first, and then on the segments of its range that no
 //! wrap took. Cylinders are infinite in MuJoCo (finite in OpenSim). Conditional path points
-//! become one-sided via points ([`via_cylinder`]).
+//! become one-sided via points (`via_cylinder`).
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -286,7 +286,7 @@ pub(super) struct Vias<'a> {
 
 impl Vias<'_> {
     /// Puts each conditional point of `points` (where in `sites` it would be, the point, its
-    /// coordinate) on its segment as a one-sided via point ([`via_cylinder`]), the bend's side
+    /// coordinate) on its segment as a one-sided via point (`via_cylinder`), the bend's side
     /// taken mid-way through the point's active range; a point whose segment already has a wrap,
     /// or that cannot be one, is dropped with a note.
     pub(super) fn place(
@@ -324,12 +324,19 @@ impl Vias<'_> {
                 poses.get(&n.body).map_or(x, |b| b.apply(x))
             };
             let ends = [at(seg), at(seg + 1)];
-            match via_cylinder(self.model, self.mj, &poses, p, coordinate, ends, extras) {
+            // Named like the point's site would be, unique across muscles.
+            let m = &self.path.muscle.name;
+            let base = if p.name.starts_with(m.as_str()) {
+                p.name.clone()
+            } else {
+                format!("{m}-{}", p.name)
+            };
+            match via_cylinder(self, &poses, p, &base, coordinate, ends, extras) {
                 Some((g, side)) => {
                     on_segment.insert(seg, format!("<geom geom=\"{g}\" sidesite=\"{side}\"/>"));
                 }
                 None => notes.push(lost(
-                    "its coordinate has no hinge of its own, or it lies on its neighbours' chord",
+                    "it lies on its neighbours' chord mid-way through its range, where it bends nothing",
                 )),
             }
         }
@@ -355,16 +362,17 @@ pub(super) const VIA_RADIUS: f64 = 5e-4;
 /// towards Q, it wraps only while the nearest point is inside the segment and on the inner side.
 /// Returns the geom's and the side site's names, or none when the coordinate has no hinge of
 /// its own or the point lies on the chord.
-pub(super) fn via_cylinder(
-    model: &OsimModel,
-    mj: &[Vec<MjJoint>],
+fn via_cylinder(
+    vias: &Vias,
     poses: &BTreeMap<String, Transform>,
     p: &PathPoint,
+    base: &str,
     coordinate: &str,
     [prev, next]: [Vec3; 2],
     extras: &mut BTreeMap<String, BodyExtras>,
 ) -> Option<(String, String)> {
-    let (_, axis_w) = hinge_axis_world(model, mj, poses, coordinate)?;
+    let model = vias.model;
+    let (_, axis_w) = hinge_axis_world(model, vias.mj, poses, coordinate)?;
     let body = poses.get(&p.body)?;
     let at = body.apply(p.location);
     // The bend's outward direction, across the hinge axis.
@@ -395,8 +403,8 @@ pub(super) fn via_cylinder(
     let to_body = body.inverse();
     let axis = frame::mat_vec(&to_body.rot, axis_w);
     let out = frame::mat_vec(&to_body.rot, out_w);
-    let name = format!("{}-via", p.name);
-    let side = format!("{}-via-side", p.name);
+    let name = format!("{base}-via");
+    let side = format!("{base}-via-side");
     let x = Transform {
         rot: z_along(axis),
         pos: p.location,

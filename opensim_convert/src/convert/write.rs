@@ -8,7 +8,7 @@
 //!   takes degree 4 at most; where a quartic misses, degree 8 through helper joints, see
 //!   [`super::polyfit`]), with the fit's largest error reported;
 //! - muscle paths become spatial tendons through sites; a conditional point between two others
-//!   becomes a one-sided via point (MuJoCo paths cannot switch, `wraps::via_cylinder`),
+//!   becomes a one-sided via point (MuJoCo paths cannot switch, see `wraps`),
 //!   one at an end of the path is kept when active at the default pose; a moving point rides on
 //!   a massless-in-effect body with coupled slides;
 //! - wrap cylinders and spheres become wrapping geoms (MuJoCo cylinders are infinite), placed
@@ -25,7 +25,7 @@ use super::frame::{self, Transform, Vec3};
 use super::function::Function;
 use super::kinematics::{self, Drive};
 use super::model::{ContactShape, Coordinate, OsimModel, PointKind};
-use super::polyfit::{COMPOSITE_ABOVE_M, COMPOSITE_ABOVE_RAD, PolyFit};
+use super::polyfit::{PolyFit, composite_above};
 use super::wraps;
 use crate::osim::OsimError;
 
@@ -146,10 +146,10 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                   fits: &mut Vec<Fit>|
      -> (PolyFit, [f64; 2]) {
         let range = range_of(driver);
-        let above = match (composite, slide) {
-            (false, _) => f64::INFINITY,
-            (true, true) => COMPOSITE_ABOVE_M,
-            (true, false) => COMPOSITE_ABOVE_RAD,
+        let above = if composite {
+            composite_above(slide)
+        } else {
+            f64::INFINITY
         };
         let fit = f.fit(range[0], range[1], above);
         if fit.max_error > 0.0 {
@@ -164,19 +164,8 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
         (fit, range)
     };
     let x0 = |c: &str| q0.get(c).copied().unwrap_or(0.0);
-    // How far a joint's quartic misses, in units of the composite's threshold (0 where
-    // within), so that slides and hinges compare.
     let quartic_miss = |drive: &Drive, slide: bool| match drive {
-        Drive::Dependent(c, f) => {
-            let [lo, hi] = range_of(c);
-            let above = if slide {
-                COMPOSITE_ABOVE_M
-            } else {
-                COMPOSITE_ABOVE_RAD
-            };
-            let miss = f.quartic(lo, hi).1 / above;
-            if miss > 1.0 { miss } else { 0.0 }
-        }
+        Drive::Dependent(c, f) => super::equalities::quartic_miss(f, range_of(c), slide),
         _ => 0.0,
     };
 
@@ -321,13 +310,19 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                     // spends most time.
                     let x = q0.get(coordinate).copied().unwrap_or(0.0);
                     let active = range[0] <= x && x <= range[1];
-                    let via = k > 0 && k + 1 < mp.points.len();
+                    let via = k > 0
+                        && k + 1 < mp.points.len()
+                        && wraps::hinge_axis_world(model, &mj, &poses, coordinate).is_some();
                     let what = match (via, active) {
                         (true, _) => {
                             "a one-sided via point: a 0.5 mm cylinder at it along the coordinate's hinge axis with a side site, which bends the path over the point where the point would bend it"
                         }
-                        (false, true) => "always on (at an end of the path)",
-                        (false, false) => "dropped (at an end of the path)",
+                        (false, true) => {
+                            "always on (at an end of the path, or its coordinate has no hinge of its own)"
+                        }
+                        (false, false) => {
+                            "dropped (at an end of the path, or its coordinate has no hinge of its own)"
+                        }
                     };
                     notes.push(format!(
                         "conditional point `{}` of `{}` (active for {coordinate} in [{:.3}, {:.3}], {} at the default {x}) is {what}",
