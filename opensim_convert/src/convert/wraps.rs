@@ -79,13 +79,13 @@ pub(super) fn geoms<'a>(
             "<geom name=\"{geom}\" {xml}{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".4 .6 .9 .3\"/>",
             pose_attrs(&frame_in_body)
         ));
-            // OpenSim's quadrant is not carried as a MuJoCo side site unless asked: a side site
-            // makes MuJoCo wrap whenever the path passes on the other side, even clear of the
-            // surface, where OpenSim does not wrap (Rajagopal2016's iliacus: 144 mm RMS with
-            // side sites, 0.1 mm without). Without one MuJoCo wraps, like OpenSim, only where
-            // the path cuts the surface, but on the shorter side, which is sometimes the
-            // other one (its gluteus maximus). `mjcf from-osim --tune-wraps` chooses per wrap
-            // against OpenSim.
+            // OpenSim's quadrant is not carried as a MuJoCo side site unless asked: MuJoCo's
+            // side-site rule (wrap when the segment's point nearest the axis is opposite the
+            // site) is not OpenSim's quadrant rule (which ends lie on which side; finite
+            // cylinders), and Rajagopal2016's iliacus is 150-170 mm off with a side site on
+            // either side, 0.1 mm without. Without one MuJoCo wraps only where the path cuts
+            // the surface, on the shorter side, which is sometimes the other one (its gluteus
+            // maximus). `mjcf from-osim --tune-wraps` chooses per wrap against OpenSim.
             let mut side = None;
             if let Some((axis, sign)) = quadrant(&w.quadrant) {
                 if side_sites.contains(&w.name) {
