@@ -199,6 +199,22 @@ fn tuning_wrap_sides_against_opensim_brings_rajagopal_closer() {
         total(&tuned),
         total(&base)
     );
+    // Gluteus maximus 1 wraps on the shorter side without a side site (9.5 mm moment-arm RMS).
+    // With its pelvic cylinder's side site square to its pelvic origin it is within the
+    // targets (with one along the quadrant axis: 21 mm length RMS).
+    let rows = per_muscle(&tuned);
+    for side in ["r", "l"] {
+        let (_, l, r) = rows
+            .iter()
+            .find(|(m, _, _)| *m == format!("glmax1_{side}"))
+            .unwrap();
+        assert!(*l < 1e-3 && *r < 2e-3, "glmax1_{side}: {l} m, {r} m");
+    }
+    let within = rows
+        .iter()
+        .filter(|(_, l, r)| *l < 1e-3 && *r < 2e-3)
+        .count();
+    assert!(within >= 76, "{within} of 80");
 }
 
 #[test]

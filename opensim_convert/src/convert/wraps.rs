@@ -105,7 +105,8 @@ pub(super) fn geoms<'a>(
                         .entry(b.name.clone())
                         .or_default()
                         .sites
-                        .push((name.clone(), frame_in_body.apply(d)));
+                        // Sites of the ground are turned Z-up when written (emit).
+                        .push((name.clone(), w.frame.apply(d)));
                     side = Some(name);
                     enforced.push(w.name.clone());
                 } else {
@@ -140,6 +141,7 @@ pub(super) fn place(
     sites: &[(String, Vec3, usize)],
     wrap_geom: &WrapGeoms,
     poses: &BTreeMap<String, Transform>,
+    extras: &mut BTreeMap<String, BodyExtras>,
     notes: &mut Vec<String>,
 ) -> BTreeMap<usize, String> {
     let m = &mp.muscle;
@@ -183,7 +185,11 @@ pub(super) fn place(
         let side = wraps[k]
             .2
             .as_ref()
-            .map(|s| format!(" sidesite=\"{s}\""))
+            .map(|site| {
+                let (_, w, _) = wrap_geom[wraps[k].0.object.as_str()];
+                let square = square_side(w, mp, [&sites[s], &sites[s + 1]], extras);
+                format!(" sidesite=\"{}\"", square.as_deref().unwrap_or(site))
+            })
             .unwrap_or_default();
         on_segment.insert(s, format!("<geom geom=\"{}\"{side}/>", wraps[k].1));
         placed_wraps.insert(k);
@@ -209,6 +215,58 @@ pub(super) fn place(
         }
     }
     on_segment
+}
+
+/// A side site for a quadrant-constrained cylinder on one muscle's segment, when an end of the
+/// segment is fixed on the cylinder's own body: on the quadrant's side but square to that end
+/// (seen along the axis), tilted 3 deg towards it, so that MuJoCo leaves the path straight
+/// when the segment's point nearest the axis is that end. MuJoCo wraps when the nearest point
+/// is opposite the side site; OpenSim decides by the infinite line's closest point, and the two
+/// differ exactly when the nearest point is an end (Rajagopal2016's gluteus maximus 1 with a
+/// side site along the quadrant axis: 21 mm length RMS; square to its pelvic origin: 0.01 mm).
+/// None when no end is on the body, or the wrap is not a cylinder constrained across its axis.
+fn square_side(
+    w: &WrapObject,
+    mp: &MusclePath,
+    ends: [&(String, Vec3, usize); 2],
+    extras: &mut BTreeMap<String, BodyExtras>,
+) -> Option<String> {
+    let WrapShape::Cylinder { radius, .. } = w.shape else {
+        return None;
+    };
+    let (axis, sign) = quadrant(&w.quadrant).filter(|(a, _)| *a < 2)?;
+    let to_wrap = w.frame.inverse();
+    let end = ends
+        .iter()
+        .map(|e| &mp.points[e.2 - 1])
+        .filter(|p| p.body == w.body && matches!(p.kind, PointKind::Fixed))
+        .map(|p| to_wrap.apply(p.location))
+        .min_by(|a, b| a[0].hypot(a[1]).total_cmp(&b[0].hypot(b[1])))?;
+    let r = end[0].hypot(end[1]);
+    if r <= radius {
+        return None;
+    }
+    let e = [end[0] / r, end[1] / r, 0.0];
+    let mut q = [0.0; 3];
+    q[axis] = sign;
+    let square = frame::sub(q, frame::scale(e, frame::dot(q, e)));
+    let n = frame::norm(square);
+    if n < 1e-6 {
+        return None;
+    }
+    let tilt = 3f64.to_radians();
+    let dir = frame::add(
+        frame::scale(square, tilt.cos() / n),
+        frame::scale(e, tilt.sin()),
+    );
+    let name = format!("{}-side-{}", w.name, mp.muscle.name);
+    let at = w.frame.apply(frame::scale(dir, 1.5 * radius));
+    extras
+        .entry(w.body.clone())
+        .or_default()
+        .sites
+        .push((name.clone(), at));
+    Some(name)
 }
 
 /// OpenSim's quadrant (`+x`, `-y`, ...) as (axis, sign); `all` and unsigned axes give none.

@@ -401,7 +401,7 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                 .push((name.clone(), p.location));
             sites.push((name, world(&p.body, p.location), k + 1));
         }
-        let mut on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut notes);
+        let mut on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut extras, &mut notes);
         let vias = wraps::Vias {
             model,
             mj: &mj,
