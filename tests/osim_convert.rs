@@ -79,11 +79,9 @@ fn gait10dof18musc_paths_match_opensim() {
     assert_eq!(rows.len(), 18);
     // Within the issue's targets, 1 mm length and 2 mm moment arm RMS, over every
     // coordinate's whole range: fixed points; the quadriceps' moving points through the
-    // degree-8 composites; gastrocnemius's conditional point as a one-sided via point.
+    // degree-8 composites; the conditional points as one-sided via points, iliopsoas's
+    // switching off with OpenSim's (next test).
     for (m, l, r) in &rows {
-        if m.starts_with("iliopsoas") {
-            continue;
-        }
         assert!(*l < 1e-3 && *r < 2e-3, "{m}: {l} m, {r} m");
     }
     for side in ["r", "l"] {
@@ -115,12 +113,12 @@ fn gait10dof18musc_paths_match_opensim() {
 }
 
 /// Iliopsoas's conditional point at the pelvic brim is on for hip flexion in [-90, 45] deg.
-/// Where that range follows the geometry, the one-sided via point is OpenSim's path; OpenSim
-/// also switches the point off below -90 deg, where the path would still bend over it, which no
-/// path that cannot switch follows: of the sweep's three samples there, those in a hip extension
-/// of 96 and 108 deg are 21 and 24 mm off (at 120 deg the path clears the point again).
+/// OpenSim switches it off below -90 deg although the path would still bend over it there (its
+/// length jumps by 19 mm). A via point whose side site stays on the pelvis keeps bending the
+/// path: the sweep's samples at 96 and 108 deg of hip extension were 21 and 24 mm off. With the
+/// side site on the femur, MuJoCo's side test changes sign at -90 deg too.
 #[test]
-fn iliopsoas_follows_opensim_where_its_conditional_point_follows_the_geometry() {
+fn iliopsoas_leaves_its_conditional_point_where_opensim_switches_it_off() {
     let path = reference("gait10dof18musc_paths.csv");
     let text = std::fs::read_to_string(&path).unwrap();
     let mut kept = Vec::new();
@@ -130,7 +128,7 @@ fn iliopsoas_follows_opensim_where_its_conditional_point_follows_the_geometry() 
             && cells[1]
                 .parse::<f64>()
                 .is_ok_and(|v| v < -std::f64::consts::FRAC_PI_2);
-        if i == 0 || (cells[2].starts_with("iliopsoas") && !beyond) {
+        if i == 0 || (cells[2].starts_with("iliopsoas") && beyond) {
             kept.push(line);
         }
     }
@@ -141,25 +139,25 @@ fn iliopsoas_follows_opensim_where_its_conditional_point_follows_the_geometry() 
         "opensim-models/Gait10dof18musc/gait10dof18musc.osim",
     ))
     .unwrap();
+    for side in ["r", "l"] {
+        let note = c.conversion.notes.iter().find(|n| n.contains("rides on"));
+        assert!(
+            c.conversion
+                .notes
+                .iter()
+                .any(|n| n.contains(&format!(
+                    "of `iliopsoas_{side}`: its via point's side site rides on `femur_{side}`"
+                )) && n.contains(&format!("hip_flexion_{side} = -90.0 deg"))),
+            "{note:?}"
+        );
+    }
     let errors = from_osim::validate(&c, &part).unwrap();
-    let hip: Vec<_> = errors
-        .iter()
-        .filter(|e| e.coordinate.starts_with("hip_flexion"))
-        .collect();
-    assert_eq!(hip.len(), 2);
-    for e in hip {
-        // 18 of the 21 samples, -84 to 120 deg.
-        assert_eq!(e.samples, 18);
+    assert_eq!(errors.len(), 2);
+    for e in errors {
+        // The three samples below -90 deg: -96, -108 and -120 deg.
+        assert_eq!(e.samples, 3);
         assert!(e.length_rms < 1e-3 && e.moment_arm_rms < 2e-3, "{e:?}");
     }
-    // Over the whole sweep the two samples beyond -90 deg dominate.
-    let (_, all) = validate(
-        "opensim-models/Gait10dof18musc/gait10dof18musc.osim",
-        "gait10dof18musc",
-    );
-    let whole = per_muscle(&all);
-    let (_, l, _) = whole.iter().find(|(m, _, _)| m == "iliopsoas_r").unwrap();
-    assert!(*l > 5e-3, "{l}");
 }
 
 #[test]

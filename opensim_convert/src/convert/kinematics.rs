@@ -127,8 +127,15 @@ pub fn default_coordinates(model: &OsimModel) -> BTreeMap<String, f64> {
 
 /// The default coordinates with `name` at `value`, couplers followed.
 pub fn coordinates_with(model: &OsimModel, name: &str, value: f64) -> BTreeMap<String, f64> {
+    coordinates_at(model, &[(name, value)])
+}
+
+/// The default coordinates with each of `values` set, couplers followed.
+pub fn coordinates_at(model: &OsimModel, values: &[(&str, f64)]) -> BTreeMap<String, f64> {
     let mut q = default_coordinates(model);
-    q.insert(name.to_owned(), value);
+    for &(name, value) in values {
+        q.insert(name.to_owned(), value);
+    }
     for _ in 0..model.couplers.len() {
         for c in &model.couplers {
             if let Some(&x) = q.get(&c.independent) {

@@ -11,6 +11,7 @@ pub mod model;
 pub mod polyfit;
 mod read;
 mod read_parts;
+mod vias;
 mod wraps;
 pub mod write;
 

@@ -26,7 +26,7 @@ use super::function::Function;
 use super::kinematics::{self, Drive};
 use super::model::{ContactShape, Coordinate, OsimModel, PointKind};
 use super::polyfit::{PolyFit, composite_above};
-use super::wraps;
+use super::{vias, wraps};
 use crate::osim::OsimError;
 
 /// One fitted joint equality.
@@ -312,7 +312,7 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                     let active = range[0] <= x && x <= range[1];
                     let via = k > 0
                         && k + 1 < mp.points.len()
-                        && wraps::hinge_axis_world(model, &mj, &poses, coordinate).is_some();
+                        && vias::hinge_axis_world(model, &mj, &poses, coordinate).is_some();
                     let what = match (via, active) {
                         (true, _) => {
                             "a one-sided via point: a 0.5 mm cylinder at it along the coordinate's hinge axis with a side site, which bends the path over the point where the point would bend it"
@@ -402,7 +402,7 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
             sites.push((name, world(&p.body, p.location), k + 1));
         }
         let mut on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut extras, &mut notes);
-        let vias = wraps::Vias {
+        let vias = vias::Vias {
             model,
             mj: &mj,
             path: mp,
