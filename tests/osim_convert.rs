@@ -3,6 +3,7 @@
 //! lengths and moment arms over each free coordinate's range (tests/data/opensim-4.6, written
 //! by opensim_convert/peer/opensim_paths.py and opensim_splines.py).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 mod common;
@@ -173,20 +174,32 @@ fn rajagopal2016_paths_match_opensim() {
         .iter()
         .filter(|(_, l, r)| *l < 1e-3 && *r < 2e-3)
         .collect();
-    // Measured: 74 of 80. Off: the gastrocnemii (two wraps on their single segment, MuJoCo
-    // takes one) and gluteus maximus 1 (its wrap on the shorter side).
+    // Off: gluteus maximus 1 only, its wrap on the shorter side without a side site (next
+    // to within target with `--tune-wraps`, tests/osim_pipeline.rs). The gastrocnemii (two wraps
+    // on their single segment) were 2.9 / 9.7 and 1.7 / 0.35 mm off with one wrap dropped.
     let off: Vec<&str> = rows
         .iter()
         .filter(|(_, l, r)| *l >= 1e-3 || *r >= 2e-3)
         .map(|(m, _, _)| m.as_str())
         .collect();
-    assert!(
-        within.len() >= 74,
-        "{} of 80 within target: {off:?}",
+    assert_eq!(
+        off,
+        ["glmax1_l", "glmax1_r"],
+        "{} within target",
         within.len()
     );
     for (m, l, r) in &rows {
         assert!(*l < 5e-3 && *r < 1.2e-2, "{m}: {l} m, {r} m");
+    }
+    for side in ["r", "l"] {
+        for m in ["gasmed", "gaslat"] {
+            assert!(
+                c.conversion.notes.iter().any(|n| n.contains(&format!(
+                    "of `{m}_{side}` share one segment: a moving point `{m}_{side}-past-Gastroc_at_condyles_{side}` on `femur_{side}`"
+                ))),
+                "{m}_{side}"
+            );
+        }
     }
     // The coupled patella follows knee_angle through its own coordinate joint.
     assert!(
@@ -195,6 +208,40 @@ fn rajagopal2016_paths_match_opensim() {
             .iter()
             .any(|n| n.contains("knee_angle_r_beta"))
     );
+}
+
+/// OpenSim's `getLength` is the length of its own path (`path_length` in the sweep) except where
+/// a path wraps over two objects: the gastrocnemii, up to 6.3 mm shorter. There OpenSim's moment
+/// arms, integrated over the knee, follow the path's length and not getLength.
+#[test]
+fn opensim_reports_a_length_off_its_own_path_only_for_two_wrap_paths() {
+    let text = std::fs::read_to_string(reference("Rajagopal2016_paths.csv")).unwrap();
+    let mut gap: BTreeMap<String, f64> = BTreeMap::new();
+    let mut knee: Vec<[f64; 4]> = Vec::new(); // value, length, moment arm, path length
+    for line in text.lines().skip(1) {
+        let c: Vec<&str> = line.trim_end().split(',').collect();
+        let [v, l, r, p] = [1, 3, 4, 5].map(|i| c[i].parse::<f64>().unwrap());
+        let g = gap.entry(c[2].to_owned()).or_default();
+        *g = g.max((l - p).abs());
+        if c[0] == "knee_angle_r" && c[2] == "gasmed_r" {
+            knee.push([v, l, r, p]);
+        }
+    }
+    let off: Vec<&str> = gap
+        .iter()
+        .filter(|(_, g)| **g > 1e-9)
+        .map(|(m, _)| m.as_str())
+        .collect();
+    assert_eq!(off, ["gaslat_l", "gaslat_r", "gasmed_l", "gasmed_r"]);
+    assert!(gap["gasmed_r"] > 6e-3 && gap["gaslat_r"] > 2e-3, "{gap:?}");
+    // Trapezoid rule on the moment arm (-dL/dq) between successive samples, against the change
+    // of each length over the first two intervals (knee 0-24 deg, where the condyles wrap).
+    let step = |i: usize, col: usize| knee[i + 1][col] - knee[i][col];
+    for i in 0..2 {
+        let integral = -0.5 * (knee[i][2] + knee[i + 1][2]) * step(i, 0);
+        assert!((step(i, 3) - integral).abs() < 2e-4, "interval {i}");
+        assert!((step(i, 1) - integral).abs() > 1e-3, "interval {i}");
+    }
 }
 
 fn job(osim: PathBuf, dir: &Path) -> Job {

@@ -214,7 +214,7 @@ fn tuning_wrap_sides_against_opensim_brings_rajagopal_closer() {
         .iter()
         .filter(|(_, l, r)| *l < 1e-3 && *r < 2e-3)
         .count();
-    assert!(within >= 76, "{within} of 80");
+    assert_eq!(within, 80);
 }
 
 #[test]

@@ -3,9 +3,17 @@
 For each coordinate that is free (not locked, not the dependent of a coupler), sweeps POINTS
 values across its range with every other coordinate at its default (coupled coordinates follow
 their couplers), and writes, for every muscle whose length changes with that coordinate, its
-length (m) and moment arm (m, OpenSim's computeMomentArm: -dL/dq with constraints) to a CSV:
+length (m), moment arm (m, OpenSim's computeMomentArm: -dL/dq with constraints) and the
+length of OpenSim's own current path (m) to a CSV:
 
-    coordinate,value,muscle,length,moment_arm
+    coordinate,value,muscle,length,moment_arm,path_length
+
+`length` is GeometryPath::getLength. `path_length` sums the straight segments between the
+points of getCurrentPath and, between a wrap's two tangent points, the wrap length OpenSim
+stored with them. The two agree to round-off except where a path wraps over more than one
+object: there OpenSim moves the tangent points after measuring the wraps
+(WrapCylinder::_adjust_tangent_point), and getLength is the length of no path through its own
+points (Rajagopal2016's gastrocnemii: up to 6.3 mm shorter). Its moment arms follow the path.
 
 Usage (OpenSim 4.6 from PyPI: python3 -m pip install opensim==4.6):
     python3 opensim_paths.py MODEL.osim OUT.csv [--points 21]
@@ -13,6 +21,7 @@ Usage (OpenSim 4.6 from PyPI: python3 -m pip install opensim==4.6):
 
 import argparse
 import csv
+import math
 import os
 import sys
 
@@ -52,10 +61,26 @@ def main():
             coords.get(d).setValue(state, s * f.calcValue(osim.Vector(1, x)), False)
         model.realizePosition(state)
 
+    def path_length(path):
+        points = path.getCurrentPath(state)
+        total, prev = 0.0, None
+        for i in range(points.getSize()):
+            p = points.get(i)
+            wrap = osim.PathWrapPoint.safeDownCast(p)
+            x = p.getParentFrame().findStationLocationInGround(state, p.getLocation(state))
+            here = ([x.get(k) for k in range(3)], wrap)
+            if prev is not None:
+                (a, wa), (b, wb) = prev, here
+                same = (wa is not None and wb is not None
+                        and wa.getWrapObject().getName() == wb.getWrapObject().getName())
+                total += wb.getWrapLength(state) if same else math.dist(a, b)
+            prev = here
+        return total
+
     tmp = args.out + ".tmp"
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["coordinate", "value", "muscle", "length", "moment_arm"])
+        w.writerow(["coordinate", "value", "muscle", "length", "moment_arm", "path_length"])
         for k in range(coords.getSize()):
             c = coords.get(k)
             if c.get_locked(0) or c.getName() in dependent:
@@ -68,13 +93,14 @@ def main():
                 for m in range(muscles.getSize()):
                     mus = muscles.get(m)
                     rows.setdefault(mus.getName(), []).append(
-                        (v, mus.getLength(state), mus.computeMomentArm(state, c)))
+                        (v, mus.getLength(state), mus.computeMomentArm(state, c),
+                         path_length(mus.getGeometryPath())))
             for name, samples in rows.items():
                 lengths = [s[1] for s in samples]
                 if max(lengths) - min(lengths) < 1e-9:
                     continue
-                for v, length, arm in samples:
-                    w.writerow([c.getName(), repr(v), name, repr(length), repr(arm)])
+                for v, length, arm, along in samples:
+                    w.writerow([c.getName(), repr(v), name, repr(length), repr(arm), repr(along)])
     os.replace(tmp, args.out)
 
 

@@ -177,6 +177,35 @@ pub fn all_mj_joints(model: &OsimModel) -> Vec<Vec<MjJoint>> {
         .collect()
 }
 
+/// Whether moving `coordinate` off its default (to 30% of `range`, not mid-range: a symmetric
+/// range's middle is often the default) moves any of `bodies` relative to `fixed`.
+pub fn moves_relative(
+    model: &OsimModel,
+    coordinate: &str,
+    range: [f64; 2],
+    fixed: &str,
+    bodies: &[&str],
+) -> bool {
+    let relative = |q: &BTreeMap<String, f64>| {
+        let poses = body_poses(model, q);
+        let to = poses.get(fixed).map(Transform::inverse);
+        bodies
+            .iter()
+            .map(|b| to.zip(poses.get(*b)).map(|(to, x)| to.then(x)))
+            .collect::<Vec<_>>()
+    };
+    let rest = relative(&default_coordinates(model));
+    let [lo, hi] = range;
+    let moved = relative(&coordinates_with(model, coordinate, lo + 0.3 * (hi - lo)));
+    moved.iter().zip(&rest).any(|(a, b)| match (a, b) {
+        (Some(a), Some(b)) => {
+            frame::norm(frame::sub(a.pos, b.pos)) > 1e-9
+                || (0..3).any(|i| frame::norm(frame::sub(a.rot[i], b.rot[i])) > 1e-9)
+        }
+        _ => false,
+    })
+}
+
 /// World (ground) transform of every body at coordinate values `q`.
 pub fn body_poses(model: &OsimModel, q: &BTreeMap<String, f64>) -> BTreeMap<String, Transform> {
     let mut poses = BTreeMap::new();

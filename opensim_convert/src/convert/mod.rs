@@ -2,6 +2,7 @@
 //! MJCF and records every approximation. Validation against OpenSim's own moment arms and
 //! musculotendon lengths lives in musclebench (`mjcf from-osim --report`), which has MuJoCo.
 
+mod between;
 mod emit;
 mod equalities;
 pub mod frame;

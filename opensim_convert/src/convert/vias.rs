@@ -169,31 +169,8 @@ impl Vias<'_> {
             let [lo, hi] = (self.range)(c);
             (0..n).map(move |i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
         };
-        let relative = |q: &BTreeMap<String, f64>| {
-            let poses = kinematics::body_poses(self.model, q);
-            let to = poses.get(fixed).map(Transform::inverse);
-            bodies
-                .iter()
-                .map(|b| to.zip(poses.get(*b)).map(|(to, x)| to.then(x)))
-                .collect::<Vec<_>>()
-        };
-        let rest = relative(&kinematics::default_coordinates(self.model));
-        let moves = |c: &str| {
-            let [lo, hi] = (self.range)(c);
-            // Not mid-range: a symmetric range's middle is its default.
-            let x = relative(&kinematics::coordinates_with(
-                self.model,
-                c,
-                lo + 0.3 * (hi - lo),
-            ));
-            x.iter().zip(&rest).any(|(a, b)| match (a, b) {
-                (Some(a), Some(b)) => {
-                    frame::norm(frame::sub(a.pos, b.pos)) > 1e-9
-                        || (0..3).any(|i| frame::norm(frame::sub(a.rot[i], b.rot[i])) > 1e-9)
-                }
-                _ => false,
-            })
-        };
+        let moves =
+            |c: &str| kinematics::moves_relative(self.model, c, (self.range)(c), fixed, bodies);
         let mut out: Vec<_> = span(coordinate, 121)
             .map(|v| kinematics::coordinates_with(self.model, coordinate, v))
             .collect();

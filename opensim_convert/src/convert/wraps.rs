@@ -269,7 +269,7 @@ fn square_side(
 }
 
 /// OpenSim's quadrant (`+x`, `-y`, ...) as (axis, sign); `all` and unsigned axes give none.
-fn quadrant(q: &str) -> Option<(usize, f64)> {
+pub(super) fn quadrant(q: &str) -> Option<(usize, f64)> {
     let q = q.trim();
     let sign = match q.chars().next()? {
         '+' => 1.0,

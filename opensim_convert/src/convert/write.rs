@@ -26,7 +26,7 @@ use super::function::Function;
 use super::kinematics::{self, Drive};
 use super::model::{ContactShape, Coordinate, OsimModel, PointKind};
 use super::polyfit::{PolyFit, composite_above};
-use super::{vias, wraps};
+use super::{between, vias, wraps};
 use crate::osim::OsimError;
 
 /// One fitted joint equality.
@@ -280,7 +280,9 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
     let mut tendons_xml = String::new();
     let mut actuators_xml = String::new();
     let mut tendons = Vec::new();
-    for mp in &model.muscles {
+    for original in &model.muscles {
+        let split = between::split(model, original, &range_of, &mut notes);
+        let mp = split.as_ref().unwrap_or(original);
         let m = &mp.muscle;
         // (site name, world position at default pose, 1-based index in the OpenSim path)
         let mut sites: Vec<(String, Vec3, usize)> = Vec::new();

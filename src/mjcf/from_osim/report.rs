@@ -1,6 +1,7 @@
 //! The `mjcf from-osim` job: conversion, validation when asked, and the report (Markdown
 //! table, CSV, figure), every file written atomically.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -57,6 +58,17 @@ pub fn report_markdown(c: &Converted, errors: Option<&[PathError]>) -> String {
         s.push_str("\n## Against OpenSim 4.6\n\nRMS over each free coordinate's range (others at default), per muscle:\n\n| muscle | MTU length RMS (mm) | moment arm RMS (mm) |\n|---|---|---|\n");
         for (m, l, r) in per_muscle(errors) {
             let _ = writeln!(s, "| {m} | {:.3} | {:.3} |", l * 1e3, r * 1e3);
+        }
+        let mut gaps: BTreeMap<&str, f64> = BTreeMap::new();
+        for e in errors.iter().filter(|e| e.opensim_gap_max > 1e-6) {
+            let g = gaps.entry(e.muscle.as_str()).or_default();
+            *g = g.max(e.opensim_gap_max);
+        }
+        if !gaps.is_empty() {
+            s.push_str("\nLengths are compared with the length of OpenSim's own path. Where a path wraps over more than one object, OpenSim's `getLength` is not that length (it moves the tangent points after measuring the wraps; opensim_paths.py). Largest |getLength - path length|:\n\n");
+            for (m, g) in gaps {
+                let _ = writeln!(s, "- {m}: {:.3} mm", g * 1e3);
+            }
         }
     }
     s

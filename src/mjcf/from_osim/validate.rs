@@ -54,7 +54,15 @@ pub struct PathError {
     pub length_max: f64,
     pub moment_arm_rms: f64,
     pub moment_arm_max: f64,
+    /// Largest |OpenSim's getLength - the length of OpenSim's own path| (m): nonzero only where
+    /// a path wraps over more than one object (`opensim_paths.py` says why). Lengths are
+    /// compared with the path's.
+    pub opensim_gap_max: f64,
 }
+
+/// One sample's MuJoCo - OpenSim length and moment arm, and OpenSim's getLength - its path's
+/// length (m).
+type Misfit = (f64, f64, f64);
 
 /// Compares the converted model with OpenSim's sweep (`opensim_paths.py`'s CSV).
 pub fn validate(c: &Converted, reference: &Path) -> Result<Vec<PathError>, MjcfError> {
@@ -73,7 +81,10 @@ pub fn validate_muscles(
         t.numbers("value")?,
         t.column_index("muscle")?,
     );
-    let (length, arm) = (t.numbers("length")?, t.numbers("moment_arm")?);
+    let (reported, arm) = (t.numbers("length")?, t.numbers("moment_arm")?);
+    // The length of OpenSim's own path; sweeps written before the column existed have only
+    // getLength.
+    let length = t.numbers("path_length").or_else(|_| t.numbers("length"))?;
     let tendons: BTreeMap<&str, &str> = c
         .conversion
         .tendons
@@ -81,7 +92,7 @@ pub fn validate_muscles(
         .map(|(m, t)| (m.as_str(), t.as_str()))
         .collect();
     let mut poser = Poser::new(&c.model, &c.conversion)?;
-    let mut acc: BTreeMap<(String, String), Vec<(f64, f64)>> = BTreeMap::new();
+    let mut acc: BTreeMap<(String, String), Vec<Misfit>> = BTreeMap::new();
     let h = 1e-6;
     // Lengths and moment arms of every tendon, per pose (the CSV lists muscles per pose).
     let mut poses: BTreeMap<(usize, u64), (Vec<f64>, Vec<f64>)> = BTreeMap::new();
@@ -114,15 +125,19 @@ pub fn validate_muscles(
         let (l0, arms) = &poses[&key];
         acc.entry((mname.clone(), cname.clone()))
             .or_default()
-            .push((l0[ti] - length[r], arms[ti] - arm[r]));
+            .push((
+                l0[ti] - length[r],
+                arms[ti] - arm[r],
+                reported[r] - length[r],
+            ));
     }
     Ok(acc
         .into_iter()
         .map(|((muscle, coordinate), e)| {
-            let rms = |f: fn(&(f64, f64)) -> f64| {
+            let rms = |f: fn(&Misfit) -> f64| {
                 (e.iter().map(|x| f(x).powi(2)).sum::<f64>() / e.len() as f64).sqrt()
             };
-            let max = |f: fn(&(f64, f64)) -> f64| e.iter().map(|x| f(x).abs()).fold(0.0, f64::max);
+            let max = |f: fn(&Misfit) -> f64| e.iter().map(|x| f(x).abs()).fold(0.0, f64::max);
             PathError {
                 muscle,
                 coordinate,
@@ -131,6 +146,7 @@ pub fn validate_muscles(
                 length_max: max(|x| x.0),
                 moment_arm_rms: rms(|x| x.1),
                 moment_arm_max: max(|x| x.1),
+                opensim_gap_max: max(|x| x.2),
             }
         })
         .collect())
