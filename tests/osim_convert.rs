@@ -174,23 +174,15 @@ fn rajagopal2016_paths_match_opensim() {
         .iter()
         .filter(|(_, l, r)| *l < 1e-3 && *r < 2e-3)
         .collect();
-    // Off: gluteus maximus 1 only, its wrap on the shorter side without a side site (next
-    // to within target with `--tune-wraps`, tests/osim_pipeline.rs). The gastrocnemii (two wraps
-    // on their single segment) were 2.9 / 9.7 and 1.7 / 0.35 mm off with one wrap dropped.
+    // All within target. The gastrocnemii (two wraps on their single segment) were 2.9 / 9.7
+    // and 1.7 / 0.35 mm off with one wrap dropped; gluteus maximus 1 1.8 / 9.5 mm with its wrap
+    // on the shorter side, without the side site OpenSim's rule gives it (next test).
     let off: Vec<&str> = rows
         .iter()
         .filter(|(_, l, r)| *l >= 1e-3 || *r >= 2e-3)
         .map(|(m, _, _)| m.as_str())
         .collect();
-    assert_eq!(
-        off,
-        ["glmax1_l", "glmax1_r"],
-        "{} within target",
-        within.len()
-    );
-    for (m, l, r) in &rows {
-        assert!(*l < 5e-3 && *r < 1.2e-2, "{m}: {l} m, {r} m");
-    }
+    assert!(off.is_empty(), "{} within target: {off:?}", within.len());
     for side in ["r", "l"] {
         for m in ["gasmed", "gaslat"] {
             assert!(
@@ -208,6 +200,44 @@ fn rajagopal2016_paths_match_opensim() {
             .iter()
             .any(|n| n.contains("knee_angle_r_beta"))
     );
+}
+
+/// Rajagopal2016's gluteus maximus 1 wraps its pelvic cylinder on the side OpenSim's quadrant
+/// asks, which is the longer one. With every quadrant left to MuJoCo's shorter way it is 1.8 / 9.5
+/// mm off; the converter's check against OpenSim's rule gives its segment a side site (and no
+/// other muscle's: on iliacus's and psoas's brim cylinders a side site was 150-170 mm off).
+#[test]
+fn opensims_quadrant_rule_gives_gluteus_maximus_1_its_side_site() {
+    let osim = shared("opensim-models/Rajagopal/Rajagopal2016.osim");
+    let shorter = opensim_convert::convert::Options {
+        shorter_side: true,
+        ..Default::default()
+    };
+    let c = from_osim::from_osim_with(&osim, &shorter).unwrap();
+    let rows = per_muscle(&from_osim::validate(&c, &reference("Rajagopal2016_paths.csv")).unwrap());
+    for side in ["r", "l"] {
+        let (_, l, r) = rows
+            .iter()
+            .find(|(m, _, _)| *m == format!("glmax1_{side}"))
+            .unwrap();
+        assert!(*l > 1e-3 && *r > 5e-3, "glmax1_{side}: {l} m, {r} m");
+    }
+    let c = from_osim::from_osim(&osim).unwrap();
+    let sided: Vec<&String> = c
+        .conversion
+        .notes
+        .iter()
+        .filter(|n| n.contains("has its OpenSim quadrant enforced by a MuJoCo side site"))
+        .collect();
+    assert_eq!(sided.len(), 2, "{sided:?}");
+    for side in ["r", "l"] {
+        assert!(
+            sided.iter().any(
+                |n| n.starts_with(&format!("wrap `Gmax1_at_pelvis_{side}` of `glmax1_{side}`"))
+            ),
+            "{sided:?}"
+        );
+    }
 }
 
 /// OpenSim's `getLength` is the length of its own path (`path_length` in the sweep) except where

@@ -5,7 +5,7 @@
 mod common;
 use common::{opensim_reference as reference, shared_data as shared};
 
-use musclebench::mjcf::from_osim::{self, PathError, per_muscle};
+use musclebench::mjcf::from_osim::{self, per_muscle};
 
 #[test]
 fn opensim_ik_becomes_a_reference_of_the_converted_model() {
@@ -173,48 +173,29 @@ fn a_scaled_osim_converts_to_what_mjcf_scale_makes_of_the_generic_one() {
 }
 
 #[test]
-fn tuning_wrap_sides_against_opensim_brings_rajagopal_closer() {
-    // --tune-wraps enforces a wrap's quadrant only where that helps the muscles using it; the
-    // tuned model as a whole must then sit closer to OpenSim than the untuned one.
+fn tuning_wrap_sides_against_opensim_finds_nothing_past_opensims_own_rule() {
+    // --tune-wraps tries each quadrant-constrained wrap's side site against OpenSim's sweep,
+    // on top of the side sites the converter's port of OpenSim's rule chose (gluteus maximus
+    // 1's). On Rajagopal2016 none helps by the 10% it asks: the rule already has all 80
+    // muscles within target. Forcing the brim cylinders' side sites (iliacus, psoas) or the
+    // shank's (gastrocnemii) makes those muscles worse, so tuning keeps none of them.
     let osim = shared("opensim-models/Rajagopal/Rajagopal2016.osim");
     let reference = reference("Rajagopal2016_paths.csv");
     let chosen = from_osim::tune_wraps(&osim, &reference).unwrap();
-    assert!(!chosen.is_empty());
-    let total = |e: &[PathError]| -> f64 {
-        per_muscle(e)
-            .iter()
-            .map(|(_, l, r)| (l / 1e-3).powi(2) + (r / 2e-3).powi(2))
-            .sum()
+    assert!(chosen.is_empty(), "{chosen:?}");
+    let forced = opensim_convert::convert::Options {
+        side_sites: ["IL_at_brim_r".to_owned()].into(),
+        ..Default::default()
     };
-    let base = from_osim::validate(&from_osim::from_osim(&osim).unwrap(), &reference).unwrap();
-    let options = opensim_convert::convert::Options { side_sites: chosen };
-    let tuned = from_osim::validate(
-        &from_osim::from_osim_with(&osim, &options).unwrap(),
-        &reference,
-    )
-    .unwrap();
-    assert!(
-        total(&tuned) < total(&base),
-        "{} vs {}",
-        total(&tuned),
-        total(&base)
+    let rows = per_muscle(
+        &from_osim::validate(
+            &from_osim::from_osim_with(&osim, &forced).unwrap(),
+            &reference,
+        )
+        .unwrap(),
     );
-    // Gluteus maximus 1 wraps on the shorter side without a side site (9.5 mm moment-arm RMS).
-    // With its pelvic cylinder's side site square to its pelvic origin it is within the
-    // targets (with one along the quadrant axis: 21 mm length RMS).
-    let rows = per_muscle(&tuned);
-    for side in ["r", "l"] {
-        let (_, l, r) = rows
-            .iter()
-            .find(|(m, _, _)| *m == format!("glmax1_{side}"))
-            .unwrap();
-        assert!(*l < 1e-3 && *r < 2e-3, "glmax1_{side}: {l} m, {r} m");
-    }
-    let within = rows
-        .iter()
-        .filter(|(_, l, r)| *l < 1e-3 && *r < 2e-3)
-        .count();
-    assert_eq!(within, 80);
+    let (_, l, _) = rows.iter().find(|(m, _, _)| m == "iliacus_r").unwrap();
+    assert!(*l > 0.1, "iliacus_r: {l} m");
 }
 
 #[test]

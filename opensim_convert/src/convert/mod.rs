@@ -3,15 +3,19 @@
 //! musculotendon lengths lives in musclebench (`mjcf from-osim --report`), which has MuJoCo.
 
 mod between;
+mod conversion;
 mod emit;
 mod equalities;
 pub mod frame;
 pub mod function;
 pub mod kinematics;
+mod mjwrap;
 pub mod model;
+mod oswrap;
 pub mod polyfit;
 mod read;
 mod read_parts;
+mod sides;
 mod vias;
 mod wraps;
 pub mod write;

@@ -12,6 +12,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use super::emit::{BodyExtras, num, nums, pose_attrs, y_up_to_z_up};
 use super::frame::{self, Transform, Vec3};
 use super::model::{MusclePath, OsimModel, PointKind, WrapObject, WrapShape};
+use super::sides::Sides;
 
 /// Wrap geom name, wrap object and side site (if its quadrant is enforced), by OpenSim wrap
 /// name.
@@ -78,13 +79,15 @@ pub(super) fn geoms<'a>(
             "<geom name=\"{geom}\" {xml}{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".4 .6 .9 .3\"/>",
             pose_attrs(&frame_in_body)
         ));
-            // OpenSim's quadrant is not carried as a MuJoCo side site unless asked: MuJoCo's
-            // side-site rule (wrap when the segment's point nearest the axis is opposite the
-            // site) is not OpenSim's quadrant rule (which ends lie on which side; finite
-            // cylinders), and Rajagopal2016's iliacus is 150-170 mm off with a side site on
-            // either side, 0.1 mm without. Without one MuJoCo wraps only where the path cuts
+            // OpenSim's quadrant is not carried as a wrap-wide MuJoCo side site unless asked:
+            // MuJoCo's side-site rule (wrap when the segment's point nearest the axis is
+            // opposite the site) is not OpenSim's quadrant rule (which ends lie on which side;
+            // finite cylinders), and Rajagopal2016's iliacus is 150-170 mm off with a side site
+            // on either side, 0.1 mm without. Without one MuJoCo wraps only where the path cuts
             // the surface, on the shorter side, which is sometimes the other one (its gluteus
-            // maximus). `mjcf from-osim --tune-wraps` chooses per wrap against OpenSim.
+            // maximus). `place` gives a muscle's segment its own side site where OpenSim's rule
+            // says it helps (`super::sides`); `mjcf from-osim --tune-wraps` tries each wrap's
+            // against OpenSim itself.
             let mut side = None;
             if let Some((axis, sign)) = quadrant(&w.quadrant) {
                 if side_sites.contains(&w.name) {
@@ -125,7 +128,7 @@ pub(super) fn geoms<'a>(
     }
     if !constrained.is_empty() {
         notes.push(format!(
-        "{} wrap objects have an OpenSim quadrant, which is not enforced: MuJoCo wraps where the path cuts the surface, on the shorter side ({})",
+        "{} wrap objects have an OpenSim quadrant, which is not enforced wrap-wide: MuJoCo wraps where the path cuts the surface, on the shorter side, except on the muscles' segments noted as having a side site ({})",
         constrained.len(),
         constrained.join(", ")
     ));
@@ -135,11 +138,14 @@ pub(super) fn geoms<'a>(
 
 /// The wrap geom (as a tendon path element) to insert after each site index of a muscle's
 /// path; `sites` are (name, world position at the default pose, 1-based OpenSim point index).
+/// Where a wrap was not asked for a side site, `sides` (when given) decides whether one helps
+/// (`super::sides`).
 pub(super) fn place(
     mp: &MusclePath,
     sites: &[(String, Vec3, usize)],
     wrap_geom: &WrapGeoms,
     poses: &BTreeMap<String, Transform>,
+    sides: Option<&Sides>,
     extras: &mut BTreeMap<String, BodyExtras>,
     notes: &mut Vec<String>,
 ) -> BTreeMap<usize, String> {
@@ -181,14 +187,29 @@ pub(super) fn place(
         if on_segment.contains_key(&s) || placed_wraps.contains(&k) {
             continue;
         }
-        let side = wraps[k]
-            .2
-            .as_ref()
-            .map(|site| {
-                let (_, w, _) = wrap_geom[wraps[k].0.object.as_str()];
-                let square = square_side(w, mp, [&sites[s], &sites[s + 1]], extras);
-                format!(" sidesite=\"{}\"", square.as_deref().unwrap_or(site))
-            })
+        let (_, w, _) = wrap_geom[wraps[k].0.object.as_str()];
+        let ends = [&sites[s], &sites[s + 1]];
+        let site = match (&wraps[k].2, sides) {
+            (Some(site), _) => Some(
+                square_at(w, mp, ends)
+                    .map(|at| side_site(w, mp, at, extras))
+                    .unwrap_or_else(|| site.clone()),
+            ),
+            (None, Some(sides)) => {
+                let at = square_at(w, mp, ends).or_else(|| axis_at(w));
+                let points = ends.map(|e| &mp.points[e.2 - 1]);
+                at.filter(|&at| sides.helps(w, points, at)).map(|at| {
+                    notes.push(format!(
+                        "wrap `{}` of `{}` has its OpenSim quadrant enforced by a MuJoCo side site: by OpenSim's rule (WrapCylinder::wrapLine) it brings the segment's length closer across its coordinates' ranges",
+                        w.name, m.name
+                    ));
+                    side_site(w, mp, at, extras)
+                })
+            }
+            (None, None) => None,
+        };
+        let side = site
+            .map(|s| format!(" sidesite=\"{s}\""))
             .unwrap_or_default();
         on_segment.insert(s, format!("<geom geom=\"{}\"{side}/>", wraps[k].1));
         placed_wraps.insert(k);
@@ -216,20 +237,16 @@ pub(super) fn place(
     on_segment
 }
 
-/// A side site for a quadrant-constrained cylinder on one muscle's segment, when an end of the
-/// segment is fixed on the cylinder's own body: on the quadrant's side but square to that end
-/// (seen along the axis), tilted 3 deg towards it, so that MuJoCo leaves the path straight
-/// when the segment's point nearest the axis is that end. MuJoCo wraps when the nearest point
-/// is opposite the side site; OpenSim decides by the infinite line's closest point, and the two
-/// differ exactly when the nearest point is an end (Rajagopal2016's gluteus maximus 1 with a
-/// side site along the quadrant axis: 21 mm length RMS; square to its pelvic origin: 0.01 mm).
-/// None when no end is on the body, or the wrap is not a cylinder constrained across its axis.
-fn square_side(
-    w: &WrapObject,
-    mp: &MusclePath,
-    ends: [&(String, Vec3, usize); 2],
-    extras: &mut BTreeMap<String, BodyExtras>,
-) -> Option<String> {
+/// Where a side site for a quadrant-constrained cylinder on one muscle's segment goes (in the
+/// wrap's body), when an end of the segment is fixed on the cylinder's own body: on the
+/// quadrant's side but square to that end (seen along the axis), tilted 3 deg towards it, so
+/// that MuJoCo leaves the path straight when the segment's point nearest the axis is that end.
+/// MuJoCo wraps when the nearest point is opposite the side site; OpenSim decides by the
+/// infinite line's closest point, and the two differ exactly when the nearest point is an end
+/// (Rajagopal2016's gluteus maximus 1 with a side site along the quadrant axis: 21 mm length
+/// RMS; square to its pelvic origin: 0.01 mm). None when no end is on the body, or the wrap is
+/// not a cylinder constrained across its axis.
+fn square_at(w: &WrapObject, mp: &MusclePath, ends: [&(String, Vec3, usize); 2]) -> Option<Vec3> {
     let WrapShape::Cylinder { radius, .. } = w.shape else {
         return None;
     };
@@ -258,14 +275,35 @@ fn square_side(
         frame::scale(square, tilt.cos() / n),
         frame::scale(e, tilt.sin()),
     );
+    Some(w.frame.apply(frame::scale(dir, 1.5 * radius)))
+}
+
+/// Where the side site along a cylinder's quadrant axis goes (in the wrap's body), 1.5 radii
+/// out; none for other wraps.
+fn axis_at(w: &WrapObject) -> Option<Vec3> {
+    let WrapShape::Cylinder { radius, .. } = w.shape else {
+        return None;
+    };
+    let (axis, sign) = quadrant(&w.quadrant).filter(|(a, _)| *a < 2)?;
+    let mut d = [0.0; 3];
+    d[axis] = sign * 1.5 * radius;
+    Some(w.frame.apply(d))
+}
+
+/// Adds one muscle's side site for wrap `w` at `at` (in the wrap's body); returns its name.
+fn side_site(
+    w: &WrapObject,
+    mp: &MusclePath,
+    at: Vec3,
+    extras: &mut BTreeMap<String, BodyExtras>,
+) -> String {
     let name = format!("{}-side-{}", w.name, mp.muscle.name);
-    let at = w.frame.apply(frame::scale(dir, 1.5 * radius));
     extras
         .entry(w.body.clone())
         .or_default()
         .sites
         .push((name.clone(), at));
-    Some(name)
+    name
 }
 
 /// OpenSim's quadrant (`+x`, `-y`, ...) as (axis, sign); `all` and unsigned axes give none.

@@ -13,12 +13,14 @@
 //!   a massless-in-effect body with coupled slides;
 //! - wrap cylinders and spheres become wrapping geoms (MuJoCo cylinders are infinite), placed
 //!   on the path segment that passes closest to them at the default pose and on the free
-//!   segments of their range (OpenSim's quadrant is not enforced, see `wraps`); ellipsoids
-//!   become spheres, tori are dropped, each noted.
+//!   segments of their range (OpenSim's quadrant enforced per muscle where a port of its rule
+//!   says a side site helps, see `sides`); two wraps that share a segment get a moving point
+//!   between them (`between`); ellipsoids become spheres, tori are dropped, each noted.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
+pub use super::conversion::{Conversion, Fit, Options};
 use super::emit::{BodyExtras, Emit, TINY_MASS, default_feet, num, nums, pose_attrs, y_up_to_z_up};
 use super::equalities::{Equalities, composite_budget};
 use super::frame::{self, Transform, Vec3};
@@ -26,43 +28,9 @@ use super::function::Function;
 use super::kinematics::{self, Drive};
 use super::model::{ContactShape, Coordinate, OsimModel, PointKind};
 use super::polyfit::{PolyFit, composite_above};
+use super::sides::Sides;
 use super::{between, vias, wraps};
 use crate::osim::OsimError;
-
-/// One fitted joint equality.
-#[derive(Debug, Clone)]
-pub struct Fit {
-    /// The MuJoCo joint the equality sets.
-    pub joint: String,
-    /// The coordinate that drives it.
-    pub driver: String,
-    /// Largest |OpenSim function - fit| over the driver's range (m or rad).
-    pub max_error: f64,
-    pub slide: bool,
-    /// 4, or 8 for the composite through helper joints ([`super::polyfit`]).
-    pub degree: usize,
-}
-
-/// The converted model.
-#[derive(Debug, Clone)]
-pub struct Conversion {
-    pub mjcf: String,
-    /// Approximations and elements not carried, one line each.
-    pub notes: Vec<String>,
-    pub fits: Vec<Fit>,
-    /// MuJoCo joint names in qpos order with their default values.
-    pub default_qpos: Vec<(String, f64)>,
-    /// Muscle name -> its tendon's name.
-    pub tendons: Vec<(String, String)>,
-}
-
-/// Choices the conversion leaves to the caller.
-#[derive(Debug, Clone, Default)]
-pub struct Options {
-    /// Wrap objects whose OpenSim quadrant is enforced with a MuJoCo side site (by default
-    /// none: see [`super::wraps`]).
-    pub side_sites: BTreeSet<String>,
-}
 
 /// Converts a model to MJCF.
 pub fn convert(model: &OsimModel) -> Result<Conversion, OsimError> {
@@ -403,7 +371,20 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                 .push((name.clone(), p.location));
             sites.push((name, world(&p.body, p.location), k + 1));
         }
-        let mut on_segment = wraps::place(mp, &sites, &wrap_geom, &poses, &mut extras, &mut notes);
+        let rule = Sides {
+            model,
+            range: &range_of,
+        };
+        let sides = (!options.shorter_side).then_some(&rule);
+        let mut on_segment = wraps::place(
+            mp,
+            &sites,
+            &wrap_geom,
+            &poses,
+            sides,
+            &mut extras,
+            &mut notes,
+        );
         let vias = vias::Vias {
             model,
             mj: &mj,

@@ -269,6 +269,7 @@ fn convert_and_validate(
     let options = match reference {
         Some(r) if job.tune_wraps => convert::Options {
             side_sites: tune_wraps(&job.osim, r)?,
+            ..Default::default()
         },
         _ => convert::Options::default(),
     };

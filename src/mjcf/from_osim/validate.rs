@@ -208,6 +208,7 @@ pub fn tune_wraps(path: &Path, reference: &Path) -> Result<BTreeSet<String>, Mjc
     for (wrap, muscles) in &users {
         let options = convert::Options {
             side_sites: BTreeSet::from([wrap.to_string()]),
+            ..Default::default()
         };
         let e = validate_muscles(
             &from_model(osim.clone(), &options)?,
