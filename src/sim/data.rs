@@ -106,6 +106,19 @@ impl Data {
         Ok(())
     }
 
+    /// Sets `qpos` and computes positions only: bodies, sites and tendons (`mj_kinematics`,
+    /// `mj_comPos`, `mj_tendon`), not the mass matrix. For sweeps of lengths through poses
+    /// where the mass matrix may be singular (an Euler-angle chain at +-90 deg), which
+    /// `mj_fwdPosition` would warn about though the lengths are fine.
+    pub fn set_positions(&mut self, qpos: &[f64]) -> Result<(), SimError> {
+        check(&self.model, "qpos", qpos, self.model.nq())?;
+        self.raw.qpos_mut().copy_from_slice(qpos);
+        self.raw.kinematics();
+        self.raw.com_pos();
+        self.raw.tendon_comp();
+        Ok(())
+    }
+
     /// Positions and velocities of everything from the current qpos/qvel
     /// (`mj_fwdPosition` then `mj_fwdVelocity`): kinematics, tendon and actuator lengths,
     /// moments, velocities.
@@ -417,6 +430,12 @@ impl Data {
     /// One integration step (`mj_step`) with the current controls.
     pub fn step(&mut self) {
         self.raw.step();
+    }
+
+    /// How many times MuJoCo has found the mass matrix (near) singular (`mjWARN_INERTIA`).
+    pub fn singular_inertia_warnings(&self) -> i32 {
+        use mujoco_rs::mujoco_c::mjtWarning::mjWARN_INERTIA;
+        self.raw.ffi().warning[mjWARN_INERTIA as usize].number
     }
 
     /// How many times MuJoCo has found the positions, velocities or accelerations non-finite

@@ -64,7 +64,6 @@ pub(super) struct Poser<'a> {
     model: &'a Model,
     data: Data,
     default: Vec<f64>,
-    qvel: Vec<f64>,
 }
 
 impl<'a> Poser<'a> {
@@ -80,7 +79,6 @@ impl<'a> Poser<'a> {
             model,
             data: model.make_data(),
             default,
-            qvel: vec![0.0; model.nv()],
         })
     }
 
@@ -89,7 +87,7 @@ impl<'a> Poser<'a> {
         let mut q = self.default.clone();
         q[self.model.index().joints[joint].qpos_adr] = value;
         self.model.apply_couplings(&mut q);
-        self.data.set_kinematics(&q, &self.qvel)?;
+        self.data.set_positions(&q)?;
         Ok(self.data.tendon_lengths().to_vec())
     }
 }
@@ -123,6 +121,9 @@ pub(super) fn from_model(
     let path = osim.path.clone();
     let path = path.as_path();
     let conversion = convert::convert_with(&osim, options).map_err(osim_err)?;
+    if let Ok(p) = std::env::var("DBG_RAW") {
+        std::fs::write(p, &conversion.mjcf).unwrap();
+    }
     let label = path.display().to_string();
     let root = opensim_convert::xml::parse(&conversion.mjcf, path)?;
     let mut doc = Document { root, label };
