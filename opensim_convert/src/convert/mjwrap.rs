@@ -45,21 +45,27 @@ pub(super) fn wrap(x: &Transform, w: &WrapObject, a: Vec3, b: Vec3) -> Option<(V
         s[k] = sign * 2.0 * radius;
         s
     });
-    wrap_with(x, radius, cylinder, side, a, b).map(|(t0, t1, _)| (t0, t1))
+    let surface = Surface {
+        x,
+        radius,
+        cylinder,
+    };
+    wrap_with(&surface, side, a, b).map(|(t0, t1, _)| (t0, t1))
 }
 
-/// The length MuJoCo gives segment `a`-`b` (ground frame) over a wrap of `radius` at `x` (a
-/// cylinder along its z, else a sphere), with a side site at `side` (in the wrap's frame).
-pub(super) fn mujoco_length(
-    x: &Transform,
-    radius: f64,
-    cylinder: bool,
-    side: Option<Vec3>,
-    a: Vec3,
-    b: Vec3,
-) -> f64 {
+/// A wrap surface as MuJoCo sees it: its frame, radius, and whether it is a cylinder along
+/// the frame's z (else a sphere).
+pub(super) struct Surface<'a> {
+    pub(super) x: &'a Transform,
+    pub(super) radius: f64,
+    pub(super) cylinder: bool,
+}
+
+/// The length MuJoCo gives segment `a`-`b` (ground frame) over `surface`, with a side site at
+/// `side` (in the surface's frame).
+pub(super) fn mujoco_length(surface: &Surface, side: Option<Vec3>, a: Vec3, b: Vec3) -> f64 {
     let dist = |p: Vec3, q: Vec3| frame::norm(frame::sub(p, q));
-    match wrap_with(x, radius, cylinder, side, a, b) {
+    match wrap_with(surface, side, a, b) {
         Some((t0, t1, arc)) => dist(a, t0) + arc + dist(t1, b),
         None => dist(a, b),
     }
@@ -68,14 +74,12 @@ pub(super) fn mujoco_length(
 /// `mju_wrap`: the tangent points (ground frame) and the length over the surface, or none when
 /// MuJoCo leaves the segment straight. A side site inside the circle (MuJoCo's inside wrap) is
 /// not modelled: none.
-fn wrap_with(
-    x: &Transform,
-    radius: f64,
-    cylinder: bool,
-    side: Option<Vec3>,
-    a: Vec3,
-    b: Vec3,
-) -> Option<(Vec3, Vec3, f64)> {
+fn wrap_with(surface: &Surface, side: Option<Vec3>, a: Vec3, b: Vec3) -> Option<(Vec3, Vec3, f64)> {
+    let Surface {
+        x,
+        radius,
+        cylinder,
+    } = *surface;
     let inv = x.inverse();
     let (p0, p1) = (inv.apply(a), inv.apply(b));
     if frame::norm(p0) < 1e-15 || frame::norm(p1) < 1e-15 {

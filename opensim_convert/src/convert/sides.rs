@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 
 use super::frame::{Transform, Vec3};
 use super::kinematics;
-use super::mjwrap::mujoco_length;
+use super::mjwrap::{Surface, mujoco_length};
 use super::model::{OsimModel, PathPoint, WrapObject, WrapShape};
 use super::oswrap::opensim_length;
 
@@ -66,8 +66,13 @@ impl Sides<'_> {
                     return false;
                 };
                 let target = opensim_length(&x, radius, length, Some(quadrant), a, b);
-                without += (mujoco_length(&x, radius, true, None, a, b) - target).powi(2);
-                with += (mujoco_length(&x, radius, true, Some(side), a, b) - target).powi(2);
+                let surface = Surface {
+                    x: &x,
+                    radius,
+                    cylinder: true,
+                };
+                without += (mujoco_length(&surface, None, a, b) - target).powi(2);
+                with += (mujoco_length(&surface, Some(side), a, b) - target).powi(2);
                 n += 1;
             }
         }
