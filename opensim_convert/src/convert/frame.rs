@@ -7,6 +7,17 @@ pub type Mat3 = [[f64; 3]; 3];
 
 pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
+/// Where along segment `a`-`b` (0 at a, 1 at b) the point nearest the origin lies.
+pub fn nearest_to_origin(a: Vec3, b: Vec3) -> f64 {
+    let d = sub(b, a);
+    let len2 = dot(d, d);
+    if len2 > 0.0 {
+        (-dot(a, d) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
 pub fn add(a: Vec3, b: Vec3) -> Vec3 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }

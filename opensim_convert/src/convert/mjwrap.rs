@@ -10,26 +10,19 @@ use super::model::{WrapObject, WrapShape};
 /// a torus.
 pub(super) fn wrap_radius(w: &WrapObject) -> Option<(f64, bool)> {
     match &w.shape {
-        WrapShape::Cylinder { radius, .. } => Some((*radius, true)),
-        WrapShape::Sphere { radius } => Some((*radius, false)),
-        WrapShape::Ellipsoid { dimensions } => Some((
-            (dimensions[0] * dimensions[1] * dimensions[2]).cbrt(),
-            false,
-        )),
         WrapShape::Torus { .. } => None,
+        shape => Some((shape.radius(), matches!(shape, WrapShape::Cylinder { .. }))),
     }
 }
 
 /// The point of segment `a`-`b` nearest the object's centre (a cylinder's axis).
 pub(super) fn nearest_on(x: &Transform, w: &WrapObject, a: Vec3, b: Vec3) -> Vec3 {
     let inv = x.inverse();
-    let (la, lb) = (inv.apply(a), inv.apply(b));
     let flat = |v: Vec3| match w.shape {
         WrapShape::Cylinder { .. } => [v[0], v[1], 0.0],
         _ => v,
     };
-    let d = frame::sub(flat(lb), flat(la));
-    let t = (-frame::dot(flat(la), d) / frame::dot(d, d).max(1e-18)).clamp(0.0, 1.0);
+    let t = frame::nearest_to_origin(flat(inv.apply(a)), flat(inv.apply(b)));
     frame::add(a, frame::scale(frame::sub(b, a), t))
 }
 

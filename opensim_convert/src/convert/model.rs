@@ -120,6 +120,20 @@ pub enum WrapShape {
     Torus { inner: f64, outer: f64 },
 }
 
+impl WrapShape {
+    /// The radius MuJoCo wraps with: an ellipsoid's sphere of the same volume, a torus's outer
+    /// radius.
+    pub fn radius(&self) -> f64 {
+        match self {
+            WrapShape::Cylinder { radius, .. } | WrapShape::Sphere { radius } => *radius,
+            WrapShape::Ellipsoid { dimensions } => {
+                (dimensions[0] * dimensions[1] * dimensions[2]).cbrt()
+            }
+            WrapShape::Torus { outer, .. } => *outer,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct WrapObject {
     pub name: String,

@@ -299,9 +299,10 @@ fn across_axis(centre: Vec3, axis: Vec3) -> impl Fn(Vec3) -> Vec3 {
 
 /// The point of segment `a`-`b` nearest the origin.
 fn nearest(a: Vec3, b: Vec3) -> Vec3 {
-    let d = frame::sub(b, a);
-    let t = (-frame::dot(a, d) / frame::dot(d, d).max(1e-18)).clamp(0.0, 1.0);
-    frame::add(a, frame::scale(d, t))
+    frame::add(
+        a,
+        frame::scale(frame::sub(b, a), frame::nearest_to_origin(a, b)),
+    )
 }
 
 /// Below this detour (m) over a via point, whether MuJoCo bends the path there is immaterial.

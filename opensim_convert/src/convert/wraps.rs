@@ -59,7 +59,7 @@ pub(super) fn geoms<'a>(
                     format!("type=\"sphere\" size=\"{}\"", num(*radius))
                 }
                 WrapShape::Ellipsoid { dimensions } => {
-                    let r = (dimensions[0] * dimensions[1] * dimensions[2]).cbrt();
+                    let r = w.shape.radius();
                     notes.push(format!(
                     "wrap ellipsoid `{}` ({}) is a sphere of radius {r:.4} m here (MuJoCo wraps no ellipsoids)",
                     w.name,
@@ -91,15 +91,7 @@ pub(super) fn geoms<'a>(
             let mut side = None;
             if let Some((axis, sign)) = quadrant(&w.quadrant) {
                 if side_sites.contains(&w.name) {
-                    let radius = match &w.shape {
-                        WrapShape::Cylinder { radius, .. } | WrapShape::Sphere { radius } => {
-                            *radius
-                        }
-                        WrapShape::Ellipsoid { dimensions } => {
-                            (dimensions[0] * dimensions[1] * dimensions[2]).cbrt()
-                        }
-                        WrapShape::Torus { outer, .. } => *outer,
-                    };
+                    let radius = w.shape.radius();
                     let mut d = [0.0; 3];
                     d[axis] = sign * 1.5 * radius;
                     let name = format!("{geom}-side");
@@ -328,23 +320,12 @@ pub(super) fn quadrant(q: &str) -> Option<(usize, f64)> {
 fn clearance(x: &Transform, shape: &WrapShape, a: Vec3, b: Vec3) -> f64 {
     let inv = x.inverse();
     let (a, b) = (inv.apply(a), inv.apply(b));
-    let (radius, project): (f64, fn(Vec3) -> Vec3) = match shape {
-        WrapShape::Cylinder { radius, .. } => (*radius, |p| [p[0], p[1], 0.0]),
-        WrapShape::Sphere { radius } => (*radius, |p| p),
-        WrapShape::Ellipsoid { dimensions } => (
-            (dimensions[0] * dimensions[1] * dimensions[2]).cbrt(),
-            |p| p,
-        ),
-        WrapShape::Torus { outer, .. } => (*outer, |p| p),
+    let project = |p: Vec3| match shape {
+        WrapShape::Cylinder { .. } => [p[0], p[1], 0.0],
+        _ => p,
     };
     let (pa, pb) = (project(a), project(b));
-    let d = frame::sub(pb, pa);
-    let len2 = frame::dot(d, d);
-    let t = if len2 > 0.0 {
-        (-frame::dot(pa, d) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let closest = frame::add(pa, frame::scale(d, t));
-    frame::norm(closest) / radius.max(1e-9) - 1.0
+    let t = frame::nearest_to_origin(pa, pb);
+    let closest = frame::add(pa, frame::scale(frame::sub(pb, pa), t));
+    frame::norm(closest) / shape.radius().max(1e-9) - 1.0
 }
