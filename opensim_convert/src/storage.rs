@@ -241,20 +241,9 @@ impl Storage {
         })
     }
 
-    /// Writes a version-1 Storage file atomically (temporary file, then rename), refusing to
-    /// replace an existing file unless `overwrite` is set.
-    pub fn write(&self, path: impl AsRef<Path>, overwrite: bool) -> Result<(), StorageError> {
-        let path = path.as_ref();
-        let io = |source| StorageError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        if !overwrite && path.exists() {
-            return Err(io(std::io::Error::new(
-                std::io::ErrorKind::AlreadyExists,
-                "exists; not overwritten",
-            )));
-        }
+    /// The file's text, as [`Storage::write`] writes it (version-1 header, tab-separated,
+    /// shortest round-trip numbers).
+    pub fn to_text(&self) -> String {
         let mut out = String::new();
         out.push_str(if self.name.is_empty() {
             "musclebench"
@@ -283,6 +272,24 @@ impl Storage {
             }
             out.push('\n');
         }
+        out
+    }
+
+    /// Writes a version-1 Storage file atomically (temporary file, then rename), refusing to
+    /// replace an existing file unless `overwrite` is set.
+    pub fn write(&self, path: impl AsRef<Path>, overwrite: bool) -> Result<(), StorageError> {
+        let path = path.as_ref();
+        let io = |source| StorageError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        if !overwrite && path.exists() {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "exists; not overwritten",
+            )));
+        }
+        let out = self.to_text();
         let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
         let result = fs::File::create(&tmp)
             .and_then(|mut f| f.write_all(out.as_bytes()).and_then(|()| f.sync_all()))

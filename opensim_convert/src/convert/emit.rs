@@ -143,6 +143,22 @@ impl Emit<'_> {
                 }
             }
         }
+        let [a, b2, c] = [inertia[0], inertia[1], inertia[2]];
+        let diagonal = inertia[3..].iter().all(|&i| i == 0.0);
+        if diagonal && (a + b2 < c || a + c < b2 || b2 + c < a) {
+            // No rigid body has these principal moments (MuJoCo refuses them); OpenSim takes
+            // them. MuJoCo's own remedy (`balanceinertia`), made visible: all three set to
+            // their mean.
+            let mean = (a + b2 + c) / 3.0;
+            self.notes.borrow_mut().push(format!(
+                "body `{}`: inertia ({}) breaks the triangle inequality (A + B >= C), which no \
+                 rigid body can; set to their mean {} kg m^2, as MuJoCo's balanceinertia does",
+                b.name,
+                nums(&inertia[..3]),
+                num(mean)
+            ));
+            inertia[..3].iter_mut().for_each(|i| *i = mean);
+        }
         if mass > 0.0 {
             let _ = writeln!(
                 out,

@@ -93,7 +93,7 @@ impl Vias<'_> {
                 format!("{m}-{}", p.name)
             };
             match via_cylinder(self, &poses, (p, seg), &base, coordinate, ends, extras) {
-                Some(via) => {
+                Ok(via) => {
                     let (g, side) = (&via.geom, &via.side);
                     on_segment.insert(seg, format!("<geom geom=\"{g}\" sidesite=\"{side}\"/>"));
                     if let Some((body, at)) = &via.switch {
@@ -104,9 +104,7 @@ impl Vias<'_> {
                         ));
                     }
                 }
-                None => notes.push(lost(
-                    "it lies on its neighbours' chord mid-way through its range, where it bends nothing",
-                )),
+                Err(why) => notes.push(lost(&why)),
             }
         }
     }
@@ -188,6 +186,63 @@ impl Vias<'_> {
         out
     }
 
+    /// The bodies on either side of `coordinate`'s joint other than the ground and p's own.
+    fn hosts(&self, p: &PathPoint, coordinate: &str) -> Option<Vec<&str>> {
+        let (joint, _) = own_hinge(self.model, self.mj, coordinate)?;
+        let ground = &self.model.bodies[0].name;
+        Some(
+            [&joint.child, &joint.parent]
+                .into_iter()
+                .filter(|b| *b != ground && **b != p.body)
+                .map(String::as_str)
+                .collect(),
+        )
+    }
+
+    /// The poses a via point on segment `seg` is judged at ([`Vias::checks`]), over the bodies
+    /// that carry its side site candidates and the segment's ends.
+    fn grid(
+        &self,
+        (p, seg): (&PathPoint, usize),
+        coordinate: &str,
+    ) -> Option<Vec<BTreeMap<String, f64>>> {
+        let mut moved = self.hosts(p, coordinate)?;
+        for s in [seg, seg + 1] {
+            moved.push(&self.path.points[self.sites[s].2 - 1].body);
+        }
+        Some(self.checks(coordinate, &p.body, &moved))
+    }
+
+    /// How far MuJoCo's path departs from OpenSim's over `grid` with the via cylinder's side
+    /// site at `side` (None: no via point at all): the sum of squared detours (m^2) at the poses
+    /// where MuJoCo bends the path over the point and OpenSim's point is off, or the reverse.
+    fn mismatch(
+        &self,
+        (p, seg): (&PathPoint, usize),
+        axis: Vec3,
+        side: Option<(&str, Vec3)>,
+        grid: &[BTreeMap<String, f64>],
+        coordinate: &str,
+    ) -> f64 {
+        let PointKind::Conditional { range, .. } = &p.kind else {
+            return 0.0;
+        };
+        grid.iter()
+            .map(|q| {
+                let x = q.get(coordinate).copied().unwrap_or(0.0);
+                let active = range[0] <= x && x <= range[1];
+                let wraps = side
+                    .and_then(|s| self.wraps_at((p, seg), axis, s, q))
+                    .unwrap_or(false);
+                if wraps == active {
+                    0.0
+                } else {
+                    self.detour((p, seg), q).powi(2)
+                }
+            })
+            .sum()
+    }
+
     /// A side site for the via cylinder of `p` (`axis` in p's body) that switches the bend off
     /// where OpenSim switches the point off, when the side site `fixed` on p's own body would
     /// keep bending the path there: a site on the other side of `coordinate`'s joint, which turns
@@ -207,18 +262,8 @@ impl Vias<'_> {
         let PointKind::Conditional { range, .. } = &p.kind else {
             return None;
         };
-        let (joint, _) = own_hinge(self.model, self.mj, coordinate)?;
-        let ground = &self.model.bodies[0].name;
-        let hosts: Vec<&str> = [&joint.child, &joint.parent]
-            .into_iter()
-            .filter(|b| *b != ground && **b != p.body)
-            .map(String::as_str)
-            .collect();
-        let mut moved = hosts.clone();
-        for s in [seg, seg + 1] {
-            moved.push(&self.path.points[self.sites[s].2 - 1].body);
-        }
-        let grid = self.checks(coordinate, &p.body, &moved);
+        let hosts = self.hosts(p, coordinate)?;
+        let grid = self.grid((p, seg), coordinate)?;
         let active = |q: &BTreeMap<String, f64>| {
             let x = q.get(coordinate).copied().unwrap_or(0.0);
             range[0] <= x && x <= range[1]
@@ -326,8 +371,9 @@ pub(super) const VIA_RADIUS: f64 = 5e-4;
 /// the path back over the point there. Outward but square to the point-Q line, tilted 3 deg
 /// towards Q, it wraps only while the nearest point is inside the segment and on the inner side.
 /// Where OpenSim's range ends while the point still bends the path, the side site moves across
-/// the joint (`Vias::switching_side`). None when the coordinate has no hinge of its own or the
-/// point lies on the chord.
+/// the joint (`Vias::switching_side`). An error saying why when the coordinate has no hinge of
+/// its own, the point lies on the chord, or the via point would depart from OpenSim's path more
+/// than no via point (`Vias::mismatch`).
 fn via_cylinder(
     vias: &Vias,
     poses: &BTreeMap<String, Transform>,
@@ -336,10 +382,13 @@ fn via_cylinder(
     coordinate: &str,
     [prev, next]: [Vec3; 2],
     extras: &mut BTreeMap<String, BodyExtras>,
-) -> Option<Via> {
+) -> Result<Via, String> {
+    const ON_CHORD: &str =
+        "it lies on its neighbours' chord mid-way through its range, where it bends nothing";
+    let none = || ON_CHORD.to_owned();
     let model = vias.model;
-    let (_, axis_w) = hinge_axis_world(model, vias.mj, poses, coordinate)?;
-    let body = poses.get(&p.body)?;
+    let (_, axis_w) = hinge_axis_world(model, vias.mj, poses, coordinate).ok_or_else(none)?;
+    let body = poses.get(&p.body).ok_or_else(none)?;
     let at = body.apply(p.location);
     // The bend's outward direction, across the hinge axis.
     let chord = frame::sub(next, prev);
@@ -347,7 +396,7 @@ fn via_cylinder(
     let off = frame::sub(at, frame::add(prev, frame::scale(chord, t)));
     let off = frame::sub(off, frame::scale(axis_w, frame::dot(off, axis_w)));
     if frame::norm(off) < 1e-4 {
-        return None;
+        return Err(none());
     }
     let across = |v: Vec3| frame::sub(v, frame::scale(axis_w, frame::dot(v, axis_w)));
     let unit = |v: Vec3| frame::scale(v, 1.0 / frame::norm(v).max(1e-18));
@@ -359,7 +408,7 @@ fn via_cylinder(
     let e = unit(across(frame::sub(near, at)));
     let square = frame::sub(off, frame::scale(e, frame::dot(off, e)));
     if frame::norm(square) < 1e-6 {
-        return None;
+        return Err(none());
     }
     let tilt = 3f64.to_radians();
     let out_w = frame::add(
@@ -379,11 +428,27 @@ fn via_cylinder(
     let x = if ground { y_up_to_z_up().then(&x) } else { x };
     let side_at = frame::add(p.location, frame::scale(out, 2e-3));
     let switch = vias.switching_side((p, seg), coordinate, axis, side_at);
-    let (host, side_at) = match &switch {
-        Some((host, local, _)) => (host.clone(), *local),
-        None if ground => (p.body.clone(), y_up_to_z_up().apply(side_at)),
-        None => (p.body.clone(), side_at),
+    let (host, side_at, judged_at) = match &switch {
+        Some((host, local, _)) => (host.clone(), *local, *local),
+        None if ground => (p.body.clone(), y_up_to_z_up().apply(side_at), side_at),
+        None => (p.body.clone(), side_at, side_at),
     };
+    // A via point that bends the path where OpenSim's point is off, by more than leaving the
+    // point out misses where it is on, is worse than none (the geometry of a scaled model can
+    // put the straight path on the wrong side of it over most of the range).
+    if let Some(grid) = vias.grid((p, seg), coordinate) {
+        let with = vias.mismatch((p, seg), axis, Some((&host, judged_at)), &grid, coordinate);
+        let without = vias.mismatch((p, seg), axis, None, &grid, coordinate);
+        if without < with {
+            return Err(format!(
+                "as a one-sided via point it would bend the path where OpenSim's point is off \
+                 ({:.1} mm RMS over the poses checked) more than leaving it out misses where it \
+                 is on ({:.1} mm RMS)",
+                1e3 * (with / grid.len() as f64).sqrt(),
+                1e3 * (without / grid.len() as f64).sqrt()
+            ));
+        }
+    }
     extras.entry(p.body.clone()).or_default().geoms.push(format!(
         "<geom name=\"{name}\" type=\"cylinder\" size=\"{} 0.01\"{} contype=\"0\" conaffinity=\"0\" group=\"4\" rgba=\".9 .6 .4 .3\"/>",
         num(VIA_RADIUS),
@@ -393,7 +458,7 @@ fn via_cylinder(
         "<site name=\"{side}\" pos=\"{}\" group=\"4\"/>",
         nums(&side_at)
     ));
-    Some(Via {
+    Ok(Via {
         geom: name,
         side,
         switch: switch.map(|(host, _, at)| (host, at)),

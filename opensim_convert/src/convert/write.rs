@@ -285,7 +285,7 @@ pub fn convert_with(model: &OsimModel, options: &Options) -> Result<Conversion, 
                         && vias::hinge_axis_world(model, &mj, &poses, coordinate).is_some();
                     let what = match (via, active) {
                         (true, _) => {
-                            "a one-sided via point: a 0.5 mm cylinder at it along the coordinate's hinge axis with a side site, which bends the path over the point where the point would bend it"
+                            "a one-sided via point (a 0.5 mm cylinder at it along the coordinate's hinge axis with a side site, which bends the path over the point where the point would bend it) unless that follows OpenSim's path worse than leaving the point out"
                         }
                         (false, true) => {
                             "always on (at an end of the path, or its coordinate has no hinge of its own)"
