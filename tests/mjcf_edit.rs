@@ -1,6 +1,8 @@
 //! Model edits on synthetic fixtures (closed forms written here) and subject scaling of MM240-3D,
 //! checked through libmujoco.
 
+mod common;
+
 use std::path::Path;
 
 use musclebench::mjcf::{self, Document, EditLog, spatial};
@@ -308,4 +310,53 @@ fn a_recipe_naming_a_missing_body_fails_with_its_name_and_writes_nothing() {
         "{err}"
     );
     assert!(!out.exists());
+}
+
+#[test]
+fn an_opensim_scaletool_scaleset_scales_mm240_with_one_note_for_what_it_skips() {
+    // OpenSim 4.6's ScaleTool output for Rajagopal2016 (benches/peers/opensim_scaleset.py):
+    // the ground, `*_offset` frames (some twice) and the arms, none of which MM240 has.
+    let path = common::opensim_reference("rajagopal2016_scaleset.xml");
+    let f = mjcf::read_factors(&path).unwrap();
+    let mut doc = Document::load(&models::resolve("mm240-3d").unwrap()).unwrap();
+    let mut log = EditLog::default();
+    mjcf::scale(&mut doc, &f, None, &mut log).unwrap();
+    let notes: Vec<&String> = log.lines.iter().filter(|l| l.contains("skipped")).collect();
+    assert_eq!(
+        notes.len(),
+        1,
+        "one note for every skipped segment: {:?}",
+        log.lines
+    );
+    let note = notes[0];
+    for skipped in [
+        "ground (the ground)",
+        "calcn_l_offset (an offset frame)",
+        "humerus_r (a body",
+    ] {
+        assert!(note.contains(skipped), "{note}");
+    }
+    assert!(
+        !note.contains("femur_r,") && !note.contains("femur_r ("),
+        "{note}"
+    );
+    // The factors the file gives the legs: femur 1.1 along y, tibia 1.07, the file's own.
+    let m1 = doc.compile().unwrap();
+    let m0 = mm240_3d();
+    let ratio = |a: &str, b: &str| distance(&m1, a, b) / distance(&m0, a, b);
+    let (femur, tibia) = (ratio("femur_r", "tibia_r"), ratio("tibia_r", "talus_r"));
+    assert!(femur > 1.04 && femur < 1.1 + 1e-9, "femur {femur}");
+    assert!(tibia > 1.03 && tibia < 1.07 + 1e-9, "tibia {tibia}");
+}
+
+#[test]
+fn a_scale_factor_no_subject_has_is_refused_with_its_segment() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = dir.path().join("synthetic_absurd.toml");
+    std::fs::write(&toml, "[bodies]\nfemur_r = [1.0, 40.0, 1.0]\n").unwrap();
+    let e = mjcf::read_factors(&toml).unwrap_err().to_string();
+    assert!(
+        e.contains("synthetic_absurd.toml") && e.contains("femur_r") && e.contains("40"),
+        "{e}"
+    );
 }

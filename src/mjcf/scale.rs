@@ -35,6 +35,26 @@ fn scale_error(path: &Path, message: String) -> MjcfError {
     }
 }
 
+/// Scale factors outside this band are not a subject's (a typo, or a file of other units).
+const PLAUSIBLE: [f64; 2] = [0.25, 4.0];
+
+/// `f` for `segment`, refused outside [`PLAUSIBLE`].
+fn plausible(path: &Path, segment: &str, f: [f64; 3]) -> Result<[f64; 3], MjcfError> {
+    match f
+        .iter()
+        .find(|x| !(PLAUSIBLE[0]..=PLAUSIBLE[1]).contains(*x))
+    {
+        Some(x) => Err(scale_error(
+            path,
+            format!(
+                "`{segment}`: factor {x} is outside [{}, {}], not a subject's size",
+                PLAUSIBLE[0], PLAUSIBLE[1]
+            ),
+        )),
+        None => Ok(f),
+    }
+}
+
 /// Reads factors from an OpenSim ScaleTool `<ScaleSet>` (.xml) or a TOML file
 /// (`[bodies] femur_r = [1.1, 1.0, 1.1]` or `= 1.05`, optional top-level `default`).
 pub fn read_factors(path: &Path) -> Result<ScaleFactors, MjcfError> {
@@ -65,13 +85,14 @@ pub fn read_factors(path: &Path) -> Result<ScaleFactors, MjcfError> {
         };
         for (k, v) in &value {
             match k.as_str() {
-                "default" => out.default = Some(factor(k, v)?),
+                "default" => out.default = Some(plausible(path, k, factor(k, v)?)?),
                 "bodies" => {
                     let t = v
                         .as_table()
                         .ok_or_else(|| scale_error(path, "[bodies] must be a table".into()))?;
                     for (b, f) in t {
-                        out.bodies.insert(b.clone(), factor(b, f)?);
+                        out.bodies
+                            .insert(b.clone(), plausible(path, b, factor(b, f)?)?);
                     }
                 }
                 other => {
@@ -123,7 +144,8 @@ pub fn read_factors(path: &Path) -> Result<ScaleFactors, MjcfError> {
             })?;
         match v[..] {
             [x, y, z] if [x, y, z].iter().all(|f| f.is_finite() && *f > 0.0) => {
-                out.bodies.insert(segment, [x, y, z]);
+                let f = plausible(path, &format!("line {}: {segment}", s.line), [x, y, z])?;
+                out.bodies.insert(segment, f);
             }
             _ => {
                 return Err(scale_error(
@@ -318,11 +340,52 @@ pub fn scale(
     log: &mut EditLog,
 ) -> Result<(), MjcfError> {
     let bodies = doc.names("body");
-    if let Some(missing) = factors.bodies.keys().find(|b| !bodies.contains(*b)) {
+    // An OpenSim ScaleSet lists every segment of its model: the ground, `*_offset` frames, and
+    // bodies this model lacks (the arms, on MM240). Those are skipped, with one note; a file
+    // none of whose factors applies is an error.
+    let skipped: Vec<&String> = factors
+        .bodies
+        .keys()
+        .filter(|b| !bodies.contains(*b))
+        .collect();
+    if skipped.len() == factors.bodies.len() && !factors.bodies.is_empty() {
         return Err(MjcfError::Scale {
             file: factors.source.clone(),
-            message: format!("body `{missing}` is not in model {}", doc.label),
+            message: format!(
+                "none of its {} bodies is in model {}: `{}`",
+                factors.bodies.len(),
+                doc.label,
+                factors
+                    .bodies
+                    .keys()
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join("`, `")
+            ),
         });
+    }
+    if !skipped.is_empty() {
+        let kind = |b: &str| {
+            if b == "ground" {
+                "the ground"
+            } else if b.ends_with("_offset") {
+                "an offset frame"
+            } else {
+                "a body the model lacks"
+            }
+        };
+        let listed: Vec<String> = skipped
+            .iter()
+            .map(|b| format!("{b} ({})", kind(b)))
+            .collect();
+        log.note(format!(
+            "{}: {} of {} scale factors skipped, for segments model {} does not have: {}",
+            factors.source,
+            skipped.len(),
+            factors.bodies.len(),
+            doc.label,
+            listed.join(", ")
+        ));
     }
     let before = doc.compile()?;
     let mut ctx = Ctx {
