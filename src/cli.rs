@@ -3,8 +3,14 @@
 use std::process::ExitCode;
 
 /// Runs a binary's body and turns an error into one line on stderr (`error: ...` with its chain
-/// of causes, no backtrace) and exit code 1.
+/// of causes, no backtrace) and exit code 1. A closed stdout (`| head`) ends the program quietly,
+/// as it ends other Unix tools, instead of a panic inside `println!`.
 pub fn run(body: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
+    // SAFETY: restoring the default action of SIGPIPE, which Rust's runtime ignores, before
+    // any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match body() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
