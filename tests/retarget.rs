@@ -148,8 +148,23 @@ fn real_ik_data_3d_to_2d_keeps_the_sagittal_angles_within_a_degree() {
     let storage = opensim_convert::Storage::read(path).unwrap();
     let (src, target) = (model("mm240-3d"), model("mm240-2d"));
     let map = source::read_map(source::OPENSIM_COORDINATES, "built-in").unwrap();
-    let (fps, poses) = source::mot_poses(&src, &storage, path, &map, false).unwrap();
+    let options = source::MotOptions {
+        map: &map,
+        ignore_missing: false,
+        osim_ranges: None,
+    };
+    let read = source::mot_poses(&src, &storage, path, &options).unwrap();
+    let (fps, poses) = (read.fps, read.poses);
     assert!((fps - 60.0).abs() < 1e-6, "{fps}");
+    // gait10dof18musc counts knee flexion negative: the file's own values put the knee out of
+    // MM240's range, so the sign is turned, and a note says why.
+    assert!(
+        read.notes
+            .iter()
+            .any(|n| n.starts_with("knee_angle_r:") && n.contains("negated")),
+        "{:?}",
+        read.notes
+    );
     let r = recorded::recorded_reference(&src, &target, &poses, fps, &weights()).unwrap();
     assert_eq!(
         r.qpos.len(),
@@ -189,11 +204,11 @@ fn real_ik_data_3d_to_2d_keeps_the_sagittal_angles_within_a_degree() {
     }
     // A column the source has no coordinate for is named.
     let mut bad = storage.clone();
-    bad.labels[1] = "lumbar_bending".into();
-    let e = source::mot_poses(&src, &bad, "bad.mot", &map, false)
+    bad.labels[1] = "hip_flexon_r".into();
+    let e = source::mot_poses(&src, &bad, "bad.mot", &options)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("lumbar_bending") && e.contains("bad.mot"), "{e}");
+    assert!(e.contains("hip_flexon_r") && e.contains("bad.mot"), "{e}");
 }
 
 #[test]
@@ -218,5 +233,110 @@ fn the_falisse_walk_follows_its_sagittal_angles_on_mm240_2d() {
             .fold(0.0_f64, f64::max);
         // 12 Fourier harmonics of a 100-sample mean, then the fit: within a degree and a half.
         assert!(worst < 1.5, "{coord}: {worst:.2} deg from the data");
+    }
+}
+
+/// Degrees of the IK file's column for `coord` (OpenSim 4 path labels allowed) at row `k`.
+fn column_deg(storage: &opensim_convert::Storage, coord: &str) -> Vec<f64> {
+    let i = storage
+        .labels
+        .iter()
+        .position(|l| musclebench::retarget::source::coordinate_label(l) == coord)
+        .unwrap_or_else(|| panic!("no column {coord}"));
+    storage.columns[i].clone()
+}
+
+#[test]
+fn a_rajagopal_family_ik_file_retargets_as_it_comes_with_the_knee_bent() {
+    // Arnold's subject02 (Rajagopal2016's family): knee positive in flexion, OpenSim 4 path
+    // labels, arms, the patella's knee_angle_r_beta and lumbar bending and rotation. No map,
+    // no flag: the knee keeps its sign, arms and patella are skipped with notes, the lumbar
+    // joint drives MyoTorso's, and no coordinate sits at a joint limit.
+    use musclebench::retarget::{recorded, source};
+    let path = "../shared/data/mocopaper/ArnoldSubject02Walk3/subject02_walk3_ik_solution.mot";
+    let storage = opensim_convert::Storage::read(path).unwrap();
+    let map = source::read_map(source::OPENSIM_COORDINATES, "built-in").unwrap();
+    let options = source::MotOptions {
+        map: &map,
+        ignore_missing: false,
+        osim_ranges: None,
+    };
+    let src = model("mm240-3d");
+    let read = source::mot_poses(&src, &storage, path, &options).unwrap();
+    let has = |what: &[&str]| {
+        read.notes
+            .iter()
+            .any(|n| what.iter().all(|w| n.contains(w)))
+    };
+    assert!(has(&["knee_angle_r:", "kept"]), "{:?}", read.notes);
+    assert!(
+        has(&["no arms", "arm_flex_r", "pro_sup_l"]),
+        "{:?}",
+        read.notes
+    );
+    assert!(has(&["patella", "knee_angle_r_beta"]), "{:?}", read.notes);
+    // The planar model cannot follow the hip's adduction and rotation, nor the pelvis's list,
+    // which the sagittal angles then absorb by a degree or two.
+    for (target, bound) in [("mm240-3d", 1.5), ("mm240-2d", 2.5)] {
+        let target = model(target);
+        let r =
+            recorded::recorded_reference(&src, &target, &read.poses, read.fps, &weights()).unwrap();
+        let a = Analysis::of(&r).unwrap();
+        assert!(a.held_at_limit_pct.is_empty(), "{:?}", a.held_at_limit_pct);
+        let idx = target.index();
+        for coord in ["knee_angle_r", "hip_flexion_r"] {
+            let adr = idx.joints[idx.joint(coord).unwrap()].qpos_adr;
+            let file = column_deg(&storage, coord);
+            let worst = (0..r.qpos.len())
+                .map(|k| (r.qpos[k][adr].to_degrees() - file[k + 1]).abs())
+                .fold(0.0, f64::max);
+            // The recorded path low-passes at 8 Hz.
+            assert!(worst < bound, "{}: {coord} {worst:.2} deg", target.label());
+        }
+        if idx.joint("lat_bending").is_some() {
+            let adr = idx.joints[idx.joint("lat_bending").unwrap()].qpos_adr;
+            let file = column_deg(&storage, "lumbar_bending");
+            let worst = (0..r.qpos.len())
+                .map(|k| (r.qpos[k][adr].to_degrees() - file[k + 1]).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1.5,
+                "lat_bending {worst:.2} deg from lumbar_bending"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_osim_range_decides_the_knee_convention_when_given() {
+    use musclebench::retarget::source;
+    let path = "../shared/data/opensim-models/Gait10dof18musc/subject01_walk_IK.mot";
+    let storage = opensim_convert::Storage::read(path).unwrap();
+    let map = source::read_map(source::OPENSIM_COORDINATES, "built-in").unwrap();
+    let ranges = source::osim_ranges(std::path::Path::new(
+        "../shared/data/opensim-models/Gait10dof18musc/subject01.osim",
+    ))
+    .unwrap();
+    let options = source::MotOptions {
+        map: &map,
+        ignore_missing: false,
+        osim_ranges: Some(&ranges),
+    };
+    let read = source::mot_poses(&model("mm240-3d"), &storage, path, &options).unwrap();
+    // subject01.osim's knee range is [-120, 10] deg: the gait2392 family.
+    assert!(
+        read.notes
+            .iter()
+            .any(|n| n.starts_with("knee_angle_r:") && n.contains("gait2392")),
+        "{:?}",
+        read.notes
+    );
+    let idx = model("mm240-3d").index().clone();
+    let adr = idx.joints[idx.joint("knee_angle_r").unwrap()].qpos_adr;
+    let file = column_deg(&storage, "knee_angle_r");
+    for (k, q) in read.poses.iter().enumerate() {
+        // Negated, and held at MM240's full extension where the file hyperextends.
+        let want = (-file[k]).max(0.0).to_radians();
+        assert!((q[adr] - want).abs() < 1e-9, "row {k}");
     }
 }

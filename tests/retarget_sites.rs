@@ -61,6 +61,7 @@ impl Setup {
             weights: &self.weights,
             coordinates: None,
             ignore_missing: true,
+            osim: None,
             markers,
             cycles: 1,
             frames: 50,

@@ -1,20 +1,32 @@
 //! A user data set: a small TOML that names one subject's (or a lab's) trials, turned into the
-//! benchmark's human side, speed bins of gait-cycle means and SDs at 101 points.
+//! benchmark's human side, speed bins of gait-cycle means and SDs at 101 points, and, for trials
+//! recorded with their ground reactions, what `compare` needs to run them as recorded.
 //!
 //! Per trial: right heel strikes from the vertical GRF (threshold and hysteresis, [`gait`]) or
 //! given as times (GRF from a Storage file, a CSV or a C3D's analog channel), or from markers
-//! (.trc, .c3d) by the kinematics ([`gait::heel_strikes_from_kinematics`]); joint angles from an OpenSim IK `.mot`/`.sto` (`inDegrees` decides the unit,
-//! a sign per channel turns the file's convention into the data set's); EMG from a `.sto`,
-//! `.mot`, `.csv` (with a `time` column) or `.c3d` (analog channels), raw (envelope by [`envelope`]: DC removal, 20-450 Hz
-//! band-pass, rectification, 6 Hz low-pass) or already an envelope, optionally shifted by an
+//! (.trc, .c3d) by the kinematics ([`gait::heel_strikes_from_kinematics`]); joint angles from an
+//! OpenSim IK `.mot`/`.sto` (`inDegrees` decides the unit, a sign per channel turns the file's
+//! convention into the data set's); EMG from a `.sto`, `.mot`, `.csv` (with a `time` column) or
+//! `.c3d` (analog channels), raw (envelope by [`envelope`]: DC removal, 20-450 Hz band-pass,
+//! rectification, 6 Hz low-pass) or already an envelope, optionally shifted by an
 //! electromechanical delay, divided by MVC values when given. Each cycle goes to the trial's
 //! `bin`, or by the trial's `speed` (m/s; from the markers' pelvis travel when not given) to the
-//! `[bins]` range holding it. EMG without MVC
-//! values is normalised per channel by the peak of its mean cycle over the whole data set.
+//! `[bins]` range holding it. EMG without MVC values is normalised per channel by the peak of
+//! its mean cycle over the whole data set.
+//!
+//! A trial that gives `external_loads` (an OpenSim ExternalLoads `.xml`) is *recorded*: its IK is
+//! run as recorded with those loads. Its heel strikes come, unless given, from the vertical
+//! force of the ExternalForce applied to the right calcaneus; its scored cycles are those
+//! between strikes inside the IK's time range, which the loads and the EMG must cover. A bin
+//! with recorded trials is scored on them alone (a walked trial in it is left out, with a note).
 //!
 //! ```toml
 //! mass = 72.0               # optional: subject mass (kg)
 //! scale = "subject01_scale.toml"  # optional: scale factors (ScaleSet .xml or factors TOML)
+//! osim = "subject01.osim"   # optional: the model the IK was solved on (knee convention)
+//! ik_cutoff_hz = 6.0        # optional: recorded trials' coordinate low-pass (0: none)
+//! [bodies]                  # optional: ExternalForce body -> model body
+//! calcn_r = "calcn_r"
 //! [bins]                    # optional: name = [lowest, highest) speed in m/s
 //! Free = [1.0, 1.5]
 //! [angles]                  # channel = { column, sign }
@@ -23,17 +35,21 @@
 //! "Rectus Femoris" = "RF"
 //! [[trial]]
 //! ik = "walk_IK.mot"
+//! external_loads = "walk_grf.xml"  # optional: run as recorded with these loads
 //! emg = "walk_emg.csv"      # optional; emg_kind = "raw" (default) or "envelope"
 //! grf = "walk_grf.mot"      # or strikes = [0.61, 1.85]; grf_column = "ground_force_vy",
 //!                           # grf_sign = -1.0 for a plate that measures -Fz
 //! speed = 1.3               # or bin = "Free"
 //! ```
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+
+use opensim_convert::ExternalLoads;
 
 use super::envelope::{self, EnvelopeSettings};
 use super::gait::{self, StrikeSettings};
+use super::trial_files::{Series, marker_strikes, read_series};
 use crate::io::gaitdata::{Band, SpeedBin};
 
 /// Errors of a user data set, each naming its file.
@@ -67,6 +83,14 @@ struct File {
     /// The subject's scale factors: an OpenSim ScaleTool `<ScaleSet>` .xml or a factors TOML
     /// (`mjcf scale`'s formats); `compare` adds each model scaled by them.
     scale: Option<PathBuf>,
+    /// The `.osim` the IK files were solved on: its knee range decides the knee's sign.
+    osim: Option<PathBuf>,
+    /// ExternalForce body names -> model body names.
+    #[serde(default)]
+    bodies: BTreeMap<String, String>,
+    /// Recorded trials' coordinate low-pass (Hz), OpenSim's
+    /// `lowpass_cutoff_frequency_for_coordinates`; 0: unfiltered.
+    ik_cutoff_hz: Option<f64>,
     trial: Vec<Trial>,
 }
 
@@ -89,9 +113,10 @@ struct Trial {
     emg: Option<PathBuf>,
     #[serde(default = "raw")]
     emg_kind: String,
+    /// An OpenSim ExternalLoads .xml: the trial is run as recorded with these loads.
+    external_loads: Option<PathBuf>,
     grf: Option<PathBuf>,
-    #[serde(default = "vy")]
-    grf_column: String,
+    grf_column: Option<String>,
     /// Multiplies the GRF column into an upward force (C3D plates often measure -Fz).
     #[serde(default = "one")]
     grf_sign: f64,
@@ -109,85 +134,26 @@ struct Trial {
     bin: Option<String>,
 }
 
-/// Right heel strikes from marker trajectories (Zeni et al. 2008), and the mean walking speed
-/// over the cycles (m/s; near zero on a treadmill).
-fn marker_strikes(trial: &Trial, path: &Path) -> Result<(Vec<f64>, f64), String> {
-    // Marker name -> positions, over `time`.
-    let (time, markers): (Vec<f64>, BTreeMap<String, Vec<[f64; 3]>>) = if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("c3d"))
-    {
-        let c = crate::io::c3d::C3dFile::read(path).map_err(|e| e.to_string())?;
-        (
-            c.marker_time,
-            c.markers.into_iter().zip(c.marker_positions).collect(),
-        )
-    } else {
-        let c = opensim_convert::Trc::read(path).map_err(|e| e.to_string())?;
-        (c.time, c.markers.into_iter().zip(c.positions).collect())
-    };
-    let get = |m: &str| markers.get(m).cloned();
-    let heel_name = trial.heel.as_deref().ok_or("give the `heel` marker")?;
-    let heel = get(heel_name).ok_or(format!("no marker `{heel_name}`"))?;
-    if trial.pelvis.is_empty() {
-        return Err("give the `pelvis` markers".into());
-    }
-    let pelvis_markers = trial
-        .pelvis
-        .iter()
-        .map(|m| get(m).ok_or(format!("no marker `{m}`")))
-        .collect::<Result<Vec<_>, _>>()?;
-    let n = pelvis_markers.len() as f64;
-    let pelvis: Vec<[f64; 3]> = (0..time.len())
-        .map(|f| {
-            let mut p = [0.0; 3];
-            for m in &pelvis_markers {
-                (0..3).for_each(|k| p[k] += m[f][k] / n);
-            }
-            p
-        })
-        .collect();
-    let forward = match trial.forward {
-        Some(f) => f,
-        None => {
-            let (a, b) = (pelvis[0], pelvis[pelvis.len() - 1]);
-            let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-            let travel = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if travel.is_nan() || travel < 0.1 {
-                return Err(format!(
-                    "the pelvis travels {travel:.3} m (a treadmill?): give `forward`, the lab axis of walking"
-                ));
-            }
-            d.map(|x| x / travel)
-        }
-    };
-    let norm = forward.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let along = |p: &[f64; 3]| (0..3).map(|k| p[k] * forward[k] / norm).sum::<f64>();
-    let ahead: Vec<f64> = heel
-        .iter()
-        .zip(&pelvis)
-        .map(|(h, p)| along(h) - along(p))
-        .collect();
-    if let Some(k) = ahead.iter().position(|v| !v.is_finite()) {
-        return Err(format!(
-            "frame {}: a heel or pelvis marker is missing",
-            k + 1
-        ));
-    }
-    let strikes =
-        gait::heel_strikes_from_kinematics(heel_name, &time, &ahead).map_err(|e| e.to_string())?;
-    let progress: Vec<f64> = pelvis.iter().map(along).collect();
-    let speeds =
-        gait::cycle_speeds(heel_name, &time, &progress, &strikes).map_err(|e| e.to_string())?;
-    let speed = speeds.iter().sum::<f64>() / speeds.len().max(1) as f64;
-    Ok((strikes, speed))
-}
-
 fn raw() -> String {
     "raw".into()
 }
-fn vy() -> String {
-    "ground_force_vy".into()
+
+/// A trial to run as recorded, with its measured loads.
+#[derive(Debug, Clone)]
+pub struct RecordedTrial {
+    /// `trial N (FILE)`, for messages and reports.
+    pub label: String,
+    /// A short name, unique in the data set (the IK file's stem), for output files.
+    pub name: String,
+    pub ik: PathBuf,
+    pub loads: ExternalLoads,
+    /// The loads' data file (the trial's `grf`, else the XML's `<datafile>`).
+    pub data: PathBuf,
+    pub bin: String,
+    /// Right heel strikes bounding the scored cycles (s), where the IK and the loads overlap.
+    pub strikes: Vec<f64>,
+    /// The time span the IK and the loads share (s): the frames run as recorded.
+    pub span: (f64, f64),
 }
 
 /// A loaded user data set.
@@ -199,213 +165,469 @@ pub struct UserDataset {
     pub map: Option<PathBuf>,
     /// The subject's scale-factor file, resolved against the TOML's folder.
     pub scale: Option<PathBuf>,
+    /// The trials run as recorded, in file order.
+    pub recorded: Vec<RecordedTrial>,
+    /// Bins scored on recorded trials (the others are walked from their mean angles).
+    pub recorded_bins: BTreeSet<String>,
+    /// ExternalForce body names -> model body names.
+    pub bodies: BTreeMap<String, String>,
+    /// The `.osim` the IK files were solved on, resolved against the TOML's folder.
+    pub osim: Option<PathBuf>,
+    pub ik_cutoff_hz: f64,
+    /// Per trial: its label and whether it was `recorded` or `walked`.
+    pub trial_kinds: Vec<(String, &'static str)>,
+    /// What the loader decided or left out, for the user.
+    pub notes: Vec<String>,
 }
 
-/// Columns over time, from a Storage file or a CSV with a `time` column.
-struct Series {
-    time: Vec<f64>,
-    labels: Vec<String>,
-    columns: Vec<Vec<f64>>,
-    degrees: Option<bool>,
+/// Cycles of one channel: (bin, recorded, 101 values) each.
+type Cycles = BTreeMap<String, Vec<(String, bool, Vec<f64>)>>;
+
+/// What the loader keeps while reading trials.
+#[derive(Default)]
+struct Gathered {
+    angles: Cycles,
+    emg: Cycles,
 }
 
-fn read_series(path: &Path) -> Result<Series, String> {
-    if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("c3d"))
-    {
-        let c = crate::io::c3d::C3dFile::read(path).map_err(|e| e.to_string())?;
-        return Ok(Series {
-            time: c.analog_time,
-            labels: c.analog_labels,
-            columns: c.analog,
-            degrees: None,
-        });
-    }
-    if path.extension().is_some_and(|e| e == "csv") {
-        let t = crate::io::csv::Table::read(path).map_err(|e| e.to_string())?;
-        let time = t.numbers("time").map_err(|e| e.to_string())?;
-        let mut labels = Vec::new();
-        let mut columns = Vec::new();
-        for h in t.headers.iter().filter(|h| *h != "time") {
-            labels.push(h.clone());
-            columns.push(t.numbers(h).map_err(|e| e.to_string())?);
-        }
-        return Ok(Series {
-            time,
-            labels,
-            columns,
-            degrees: None,
-        });
-    }
-    let s = opensim_convert::Storage::read(path).map_err(|e| e.to_string())?;
-    Ok(Series {
-        degrees: s.in_degrees(),
-        time: s.time,
-        labels: s.labels,
-        columns: s.columns,
-    })
-}
-
-impl Series {
-    fn column(&self, name: &str) -> Option<&[f64]> {
-        self.labels
-            .iter()
-            .position(|l| l == name)
-            .map(|i| self.columns[i].as_slice())
-    }
-
-    /// The sampling rate, refusing a time column that is not uniform.
-    fn rate(&self) -> Result<f64, String> {
-        let n = self.time.len();
-        if n < 3 {
-            return Err(format!("{n} samples; at least 3 are needed"));
-        }
-        let dt = (self.time[n - 1] - self.time[0]) / (n - 1) as f64;
-        match (1..n).find(|&k| ((self.time[k] - self.time[k - 1]) - dt).abs() > 1e-3 * dt) {
-            Some(k) => Err(format!(
-                "row {}: the time step differs from the file's mean {dt} s (mixed sampling rates?)",
-                k + 1
-            )),
-            None => Ok(1.0 / dt),
-        }
+fn bad(file: &Path, message: String) -> DatasetError {
+    DatasetError::Bad {
+        path: file.display().to_string(),
+        message,
     }
 }
 
-/// Cycles of one channel: (bin, 101 values) each.
-type Cycles = BTreeMap<String, Vec<(String, Vec<f64>)>>;
+/// Strikes from the vertical force column `column` of `path` (times `sign`).
+fn grf_strikes(path: &Path, column: &str, sign: f64) -> Result<Vec<f64>, DatasetError> {
+    let s = read_series(path).map_err(|m| bad(path, m))?;
+    let fz = s
+        .column(column)
+        .ok_or_else(|| bad(path, format!("no column `{column}`")))?;
+    let fz: Vec<f64> = fz.iter().map(|v| v * sign).collect();
+    gait::heel_strikes(column, &s.time, &fz, &StrikeSettings::default())
+        .map_err(|e| bad(path, e.to_string()))
+}
+
+/// The vertical (y) force column of the ExternalForce applied to the right calcaneus.
+fn right_vertical(loads: &ExternalLoads) -> Option<String> {
+    loads
+        .forces
+        .iter()
+        .find(|f| f.applied_to_body == "calcn_r")
+        .or_else(|| {
+            loads
+                .forces
+                .iter()
+                .find(|f| f.applied_to_body.ends_with("_r"))
+        })
+        .filter(|f| !f.force_identifier.is_empty())
+        .map(|f| format!("{}y", f.force_identifier))
+}
+
+/// The loads of a recorded trial, bound to their data, and the time span they share with the
+/// IK's `[t0, t1]` (what can be run as recorded).
+fn recorded_loads(
+    xml: &Path,
+    grf: Option<PathBuf>,
+    (t0, t1): (f64, f64),
+) -> Result<(ExternalLoads, PathBuf, (f64, f64)), DatasetError> {
+    let loads = ExternalLoads::read(xml).map_err(|e| bad(xml, e.to_string()))?;
+    let data = grf.or_else(|| loads.datafile.clone()).ok_or_else(|| {
+        bad(
+            xml,
+            "names no <datafile>: give the trial's `grf` (the loads' data file)".into(),
+        )
+    })?;
+    let storage = opensim_convert::Storage::read(&data).map_err(|e| bad(&data, e.to_string()))?;
+    let bound = loads
+        .bind(&storage, &data)
+        .map_err(|e| bad(&data, e.to_string()))?;
+    let (a, b) = bound.span();
+    let (from, to) = (a.max(t0), b.min(t1));
+    if from >= to {
+        return Err(bad(
+            &data,
+            format!("the loads cover {a} to {b} s, none of the IK's {t0} to {t1} s"),
+        ));
+    }
+    Ok((loads, data, (from, to)))
+}
+
+/// Heel strikes given in the TOML: finite and increasing.
+fn given_strikes(s: &[f64]) -> Result<Vec<f64>, String> {
+    if let Some(k) = s.iter().position(|t| !t.is_finite()) {
+        return Err(format!("strikes[{k}] is not a finite time"));
+    }
+    if let Some(k) = (1..s.len()).find(|&k| s[k] <= s[k - 1]) {
+        return Err(format!(
+            "strikes[{k}] = {} s is not after strikes[{}] = {} s (strike times must increase)",
+            s[k],
+            k - 1,
+            s[k - 1]
+        ));
+    }
+    Ok(s.to_vec())
+}
+
+/// The IK file's time range.
+fn ik_span(path: &Path) -> Result<(f64, f64), DatasetError> {
+    let s = read_series(path).map_err(|m| bad(path, m))?;
+    match (s.time.first(), s.time.last()) {
+        (Some(&a), Some(&b)) if s.time.len() >= 3 => Ok((a, b)),
+        _ => Err(bad(
+            path,
+            format!("{} rows; at least 3 are needed", s.time.len()),
+        )),
+    }
+}
 
 /// Loads a user data set TOML (paths relative to it).
 pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
-    let shown = path.display().to_string();
-    let bad = |file: &Path, message: String| DatasetError::Bad {
-        path: file.display().to_string(),
-        message,
-    };
     let text = std::fs::read_to_string(path).map_err(|e| bad(path, e.to_string()))?;
     let f: File = toml::from_str(&text).map_err(|e| bad(path, e.to_string().replace('\n', " ")))?;
     if f.trial.is_empty() {
         return Err(bad(path, "no [[trial]]".into()));
     }
+    let cutoff = f
+        .ik_cutoff_hz
+        .unwrap_or(crate::retarget::trial::DEFAULT_CUTOFF_HZ);
+    if !(cutoff.is_finite() && cutoff >= 0.0) {
+        return Err(bad(path, format!("ik_cutoff_hz = {cutoff}: expected >= 0")));
+    }
     let dir = path.parent().unwrap_or(Path::new("."));
-    let settings = f.envelope.unwrap_or_default();
-    let (mut angle_cycles, mut emg_cycles): (Cycles, Cycles) = Default::default();
+    let mut gathered = Gathered::default();
+    let mut recorded = Vec::new();
+    let mut kinds = Vec::new();
     for (i, trial) in f.trial.iter().enumerate() {
         let which = format!("trial {}", i + 1);
-        let tbad = |m: String| bad(path, format!("{which}: {m}"));
-        let from_markers = match (&trial.strikes, &trial.grf, &trial.markers) {
-            (None, None, Some(m)) => {
-                let m = dir.join(m);
-                Some(marker_strikes(trial, &m).map_err(|e| bad(&m, e))?)
-            }
-            _ => None,
+        let r = read_trial(&f, trial, &which, dir, path, &mut gathered)?;
+        let label = match &trial.ik {
+            Some(ik) => format!("{which} ({})", ik.display()),
+            None => which.clone(),
         };
-        let speed = trial.speed.or(from_markers.as_ref().map(|m| m.1));
-        let bin = match (&trial.bin, speed) {
-            (Some(b), _) => b.clone(),
-            (None, Some(v)) => f
-                .bins
-                .iter()
-                .find(|(_, [lo, hi])| v >= *lo && v < *hi)
-                .map(|(n, _)| n.clone())
-                .ok_or_else(|| tbad(format!("speed {v} m/s is in none of the [bins]")))?,
-            (None, None) => return Err(tbad("give `bin` or `speed`".into())),
-        };
-        let strikes = match (&trial.strikes, &trial.grf) {
-            _ if from_markers.is_some() => from_markers.map(|m| m.0).unwrap_or_default(),
-            (Some(s), _) => s.clone(),
-            (None, Some(g)) => {
-                let g = dir.join(g);
-                let s = read_series(&g).map_err(|m| bad(&g, m))?;
-                let fz = s
-                    .column(&trial.grf_column)
-                    .ok_or_else(|| bad(&g, format!("no column `{}`", trial.grf_column)))?;
-                let fz: Vec<f64> = fz.iter().map(|v| v * trial.grf_sign).collect();
-                gait::heel_strikes(&trial.grf_column, &s.time, &fz, &StrikeSettings::default())
-                    .map_err(|e| bad(&g, e.to_string()))?
-            }
-            (None, None) => return Err(tbad("give `grf`, `strikes` or `markers`".into())),
-        };
-        if strikes.len() < 2 {
-            return Err(tbad(format!(
-                "{} heel strike(s): no full gait cycle",
-                strikes.len()
-            )));
-        }
-        if let Some(ik) = &trial.ik {
-            let ik = dir.join(ik);
-            let s = read_series(&ik).map_err(|m| bad(&ik, m))?;
-            let to_rad = match s.degrees {
-                Some(true) => std::f64::consts::PI / 180.0,
-                Some(false) => 1.0,
-                None => return Err(bad(&ik, "no inDegrees in the header".into())),
-            };
-            for (channel, a) in &f.angles {
-                let y: Vec<f64> = s
-                    .column(&a.column)
-                    .ok_or_else(|| bad(&ik, format!("no column `{}`", a.column)))?
-                    .iter()
-                    .map(|v| v * a.sign * to_rad)
-                    .collect();
-                cut(&s.time, &y, &strikes, channel, &bin, &mut angle_cycles)
-                    .map_err(|m| bad(&ik, m))?;
-            }
-        }
-        if let Some(emg) = &trial.emg {
-            let emg = dir.join(emg);
-            let s = read_series(&emg).map_err(|m| bad(&emg, m))?;
-            let fs = s.rate().map_err(|m| bad(&emg, m))?;
-            for (channel, column) in &f.emg {
-                let x = s
-                    .column(column)
-                    .ok_or_else(|| bad(&emg, format!("no column `{column}`")))?;
-                let mut env = match trial.emg_kind.as_str() {
-                    "raw" => envelope::envelope(column, x, fs, &settings)
-                        .map_err(|e| bad(&emg, e.to_string()))?,
-                    "envelope" => {
-                        if let Some(k) = x.iter().position(|v| !v.is_finite()) {
-                            return Err(bad(
-                                &emg,
-                                format!("row {}, column `{column}`: not a finite number", k + 1),
-                            ));
-                        }
-                        x.to_vec()
-                    }
-                    other => return Err(tbad(format!("emg_kind `{other}`: raw or envelope"))),
-                };
-                if f.delay != 0.0 {
-                    env = envelope::delay(&env, fs, f.delay);
-                }
-                if let Some(&mvc) = f.mvc.get(channel) {
-                    envelope::normalise(column, &mut env, mvc)
-                        .map_err(|e| bad(path, e.to_string()))?;
-                }
-                cut(&s.time, &env, &strikes, channel, &bin, &mut emg_cycles)
-                    .map_err(|m| bad(&emg, m))?;
-            }
+        kinds.push((label, if r.is_some() { "recorded" } else { "walked" }));
+        recorded.extend(r);
+    }
+    name_trials(&mut recorded);
+    normalise_emg(&f, &mut gathered.emg, path)?;
+    let recorded_bins: BTreeSet<String> = recorded.iter().map(|t| t.bin.clone()).collect();
+    let mut notes = Vec::new();
+    for cycles in gathered
+        .angles
+        .values_mut()
+        .chain(gathered.emg.values_mut())
+    {
+        let before = cycles.len();
+        cycles.retain(|(bin, rec, _)| *rec || !recorded_bins.contains(bin));
+        if cycles.len() < before && notes.is_empty() {
+            notes.push(format!(
+                "{}: walked trials in bins that have recorded trials ({}) are left out: a bin \
+                 is scored on the cycles its models ran",
+                path.display(),
+                recorded_bins.iter().cloned().collect::<Vec<_>>().join(", ")
+            ));
         }
     }
-    // Without MVC values, EMG is normalised by the peak of each channel's mean cycle.
-    for (channel, cycles) in emg_cycles.iter_mut() {
+    let bins = bins(&f, &gathered);
+    if bins.is_empty() {
+        return Err(bad(
+            path,
+            "no trial gave a full gait cycle of any channel".into(),
+        ));
+    }
+    Ok(UserDataset {
+        bins,
+        mass: f.mass,
+        map: f.map.as_ref().map(|m| dir.join(m)),
+        scale: f.scale.as_ref().map(|m| dir.join(m)),
+        recorded,
+        recorded_bins,
+        bodies: f.bodies.clone(),
+        osim: f.osim.as_ref().map(|m| dir.join(m)),
+        ik_cutoff_hz: cutoff,
+        trial_kinds: kinds,
+        notes,
+    })
+}
+
+/// Unique short names: the IK file's stem, numbered where two trials share one.
+fn name_trials(recorded: &mut [RecordedTrial]) {
+    let stems: Vec<String> = recorded
+        .iter()
+        .map(|t| {
+            t.ik.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "trial".into())
+        })
+        .collect();
+    for (k, t) in recorded.iter_mut().enumerate() {
+        let shared = stems.iter().filter(|s| **s == stems[k]).count() > 1;
+        t.name = if shared {
+            format!("{}-{}", stems[k], k + 1)
+        } else {
+            stems[k].clone()
+        };
+    }
+}
+
+/// One trial's cycles into `gathered`; returns the trial when it is recorded.
+fn read_trial(
+    f: &File,
+    trial: &Trial,
+    which: &str,
+    dir: &Path,
+    toml: &Path,
+    gathered: &mut Gathered,
+) -> Result<Option<RecordedTrial>, DatasetError> {
+    let tbad = |m: String| bad(toml, format!("{which}: {m}"));
+    let from_markers = match (&trial.strikes, &trial.grf, &trial.markers) {
+        (None, None, Some(m)) => {
+            let m = dir.join(m);
+            let r = marker_strikes(trial.heel.as_deref(), &trial.pelvis, trial.forward, &m);
+            Some(r.map_err(|e| bad(&m, e))?)
+        }
+        _ => None,
+    };
+    let speed = trial.speed.or(from_markers.as_ref().map(|m| m.1));
+    let bin = match (&trial.bin, speed) {
+        (Some(b), _) => b.clone(),
+        (None, Some(v)) => f
+            .bins
+            .iter()
+            .find(|(_, [lo, hi])| v >= *lo && v < *hi)
+            .map(|(n, _)| n.clone())
+            .ok_or_else(|| tbad(format!("speed {v} m/s is in none of the [bins]")))?,
+        (None, None) => return Err(tbad("give `bin` or `speed`".into())),
+    };
+    // A recorded trial: its loads, bound to their data and covering the IK.
+    let recorded = match &trial.external_loads {
+        Some(xml) => {
+            let ik = trial.ik.as_ref().ok_or_else(|| {
+                tbad("`external_loads` runs the trial as recorded: give its `ik`".into())
+            })?;
+            let ik = dir.join(ik);
+            let span = ik_span(&ik)?;
+            let (loads, data, span) = recorded_loads(
+                &dir.join(xml),
+                trial.grf.as_ref().map(|g| dir.join(g)),
+                span,
+            )?;
+            Some((ik, span, loads, data))
+        }
+        None => None,
+    };
+    let strikes = match (&trial.strikes, &recorded, &trial.grf) {
+        _ if from_markers.is_some() => from_markers.map(|m| m.0).unwrap_or_default(),
+        (Some(s), _, _) => given_strikes(s).map_err(tbad)?,
+        (None, Some((_, _, loads, data)), _) => {
+            let column = trial.grf_column.clone().or_else(|| right_vertical(loads));
+            let column = column.ok_or_else(|| {
+                tbad("no ExternalForce on calcn_r: give `grf_column` or `strikes`".into())
+            })?;
+            grf_strikes(data, &column, trial.grf_sign)?
+        }
+        (None, None, Some(g)) => {
+            let column = trial.grf_column.as_deref().unwrap_or("ground_force_vy");
+            grf_strikes(&dir.join(g), column, trial.grf_sign)?
+        }
+        (None, None, None) => return Err(tbad("give `grf`, `strikes` or `markers`".into())),
+    };
+    // A recorded trial scores the cycles its IK and loads both cover; the others those each file
+    // covers.
+    let strikes = match &recorded {
+        Some((ik, (t0, t1), _, _)) => {
+            let inside: Vec<f64> = strikes
+                .iter()
+                .copied()
+                .filter(|&s| s >= *t0 && s <= *t1)
+                .collect();
+            if inside.len() < 2 {
+                return Err(bad(
+                    ik,
+                    format!(
+                        "{} heel strike(s) from {t0} to {t1} s, where the IK and the loads \
+                         overlap: no full gait cycle to score",
+                        inside.len()
+                    ),
+                ));
+            }
+            inside
+        }
+        None => strikes,
+    };
+    if strikes.len() < 2 {
+        return Err(tbad(format!(
+            "{} heel strike(s): no full gait cycle",
+            strikes.len()
+        )));
+    }
+    let is_recorded = recorded.is_some();
+    if let Some(ik) = &trial.ik {
+        let ik = dir.join(ik);
+        let s = read_series(&ik).map_err(|m| bad(&ik, m))?;
+        cut_angles(
+            f,
+            &s,
+            &ik,
+            &strikes,
+            &bin,
+            is_recorded,
+            &mut gathered.angles,
+        )?;
+    }
+    if let Some(emg) = &trial.emg {
+        let emg = dir.join(emg);
+        let s = read_series(&emg).map_err(|m| bad(&emg, m))?;
+        if is_recorded {
+            covers(&s.time, &strikes).map_err(|m| bad(&emg, m))?;
+        }
+        let ctx = (f, trial, toml, which);
+        cut_emg(
+            ctx,
+            &s,
+            &emg,
+            &strikes,
+            &bin,
+            is_recorded,
+            &mut gathered.emg,
+        )?;
+    }
+    Ok(recorded.map(|(ik, span, loads, data)| RecordedTrial {
+        label: format!("{which} ({})", ik.display()),
+        name: String::new(),
+        ik,
+        loads,
+        data,
+        bin,
+        strikes,
+        span,
+    }))
+}
+
+/// A recorded trial's EMG must cover every cycle scored.
+fn covers(time: &[f64], strikes: &[f64]) -> Result<(), String> {
+    let (a, b) = (time[0], time[time.len() - 1]);
+    let (first, last) = (strikes[0], strikes[strikes.len() - 1]);
+    if a > first + 1e-9 {
+        return Err(format!(
+            "the EMG starts at {a} s, after the trial's first scored heel strike at {first} s"
+        ));
+    }
+    if b < last - 1e-9 {
+        return Err(format!(
+            "the EMG ends at {b} s, before the trial's last scored heel strike at {last} s"
+        ));
+    }
+    Ok(())
+}
+
+/// The data set's angle channels of one IK file, cut at `strikes`.
+fn cut_angles(
+    f: &File,
+    s: &Series,
+    ik: &Path,
+    strikes: &[f64],
+    bin: &str,
+    recorded: bool,
+    out: &mut Cycles,
+) -> Result<(), DatasetError> {
+    let to_rad = match s.degrees {
+        Some(true) => std::f64::consts::PI / 180.0,
+        Some(false) => 1.0,
+        None => return Err(bad(ik, "no inDegrees in the header".into())),
+    };
+    for (channel, a) in &f.angles {
+        let column = s
+            .column(&a.column)
+            .or_else(|| {
+                // OpenSim 4 path labels (`/jointset/knee_r/knee_angle_r/value`).
+                s.labels
+                    .iter()
+                    .position(|l| crate::retarget::source::coordinate_label(l) == a.column)
+                    .map(|i| s.columns[i].as_slice())
+            })
+            .ok_or_else(|| bad(ik, format!("no column `{}`", a.column)))?;
+        let y: Vec<f64> = column.iter().map(|v| v * a.sign * to_rad).collect();
+        cut(&s.time, &y, strikes, channel, (bin, recorded), out).map_err(|m| bad(ik, m))?;
+    }
+    Ok(())
+}
+
+/// The data set's EMG channels of one file as envelopes, cut at `strikes`.
+fn cut_emg(
+    (f, trial, toml, which): (&File, &Trial, &Path, &str),
+    s: &Series,
+    emg: &Path,
+    strikes: &[f64],
+    bin: &str,
+    recorded: bool,
+    out: &mut Cycles,
+) -> Result<(), DatasetError> {
+    let settings = f.envelope.unwrap_or_default();
+    let fs = s.rate().map_err(|m| bad(emg, m))?;
+    for (channel, column) in &f.emg {
+        let x = s
+            .column(column)
+            .ok_or_else(|| bad(emg, format!("no column `{column}`")))?;
+        let mut env = match trial.emg_kind.as_str() {
+            "raw" => {
+                envelope::envelope(column, x, fs, &settings).map_err(|e| bad(emg, e.to_string()))?
+            }
+            "envelope" => {
+                if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+                    return Err(bad(
+                        emg,
+                        format!("row {}, column `{column}`: not a finite number", k + 1),
+                    ));
+                }
+                x.to_vec()
+            }
+            other => {
+                return Err(bad(
+                    toml,
+                    format!("{which}: emg_kind `{other}`: raw or envelope"),
+                ));
+            }
+        };
+        if f.delay != 0.0 {
+            env = envelope::delay(&env, fs, f.delay);
+        }
+        if let Some(&mvc) = f.mvc.get(channel) {
+            envelope::normalise(column, &mut env, mvc).map_err(|e| bad(toml, e.to_string()))?;
+        }
+        cut(&s.time, &env, strikes, channel, (bin, recorded), out).map_err(|m| bad(emg, m))?;
+    }
+    Ok(())
+}
+
+/// Without MVC values, EMG is normalised by the peak of each channel's mean cycle.
+fn normalise_emg(f: &File, emg: &mut Cycles, toml: &Path) -> Result<(), DatasetError> {
+    for (channel, cycles) in emg.iter_mut() {
         if f.mvc.contains_key(channel) {
             continue;
         }
         let n = cycles.len() as f64;
         let peak = (0..101)
-            .map(|k| cycles.iter().map(|(_, c)| c[k]).sum::<f64>() / n)
+            .map(|k| cycles.iter().map(|(_, _, c)| c[k]).sum::<f64>() / n)
             .fold(f64::MIN, f64::max);
-        for (_, c) in cycles.iter_mut() {
-            envelope::normalise(channel, c, peak).map_err(|e| bad(path, e.to_string()))?;
+        for (_, _, c) in cycles.iter_mut() {
+            envelope::normalise(channel, c, peak).map_err(|e| bad(toml, e.to_string()))?;
         }
     }
-    let mut names: Vec<String> = angle_cycles
+    Ok(())
+}
+
+/// Mean and SD per bin of every channel's cycles; bins in the order of their speed ranges,
+/// then the others by name.
+fn bins(f: &File, g: &Gathered) -> Vec<SpeedBin> {
+    let mut names: Vec<String> = g
+        .angles
         .values()
-        .chain(emg_cycles.values())
-        .flat_map(|c| c.iter().map(|(b, _)| b.clone()))
+        .chain(g.emg.values())
+        .flat_map(|c| c.iter().map(|(b, _, _)| b.clone()))
         .collect();
     names.sort();
     names.dedup();
-    // Bins in the order of their speed ranges, then the others by name.
     names.sort_by_key(|n| {
         f.bins
             .get(n)
@@ -413,11 +635,11 @@ pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
             .unwrap_or(f64::INFINITY)
             .to_bits()
     });
-    let band = |cycles: &[(String, Vec<f64>)], bin: &str| -> Option<Band> {
+    let band = |cycles: &[(String, bool, Vec<f64>)], bin: &str| -> Option<Band> {
         let own: Vec<&Vec<f64>> = cycles
             .iter()
-            .filter(|(b, _)| b == bin)
-            .map(|(_, c)| c)
+            .filter(|(b, _, _)| b == bin)
+            .map(|(_, _, c)| c)
             .collect();
         if own.is_empty() {
             return None;
@@ -438,33 +660,20 @@ pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
             sd,
         })
     };
-    let bins = names
+    let of = |c: &Cycles, name: &str| -> BTreeMap<String, Band> {
+        c.iter()
+            .filter_map(|(ch, c)| band(c, name).map(|b| (ch.clone(), b)))
+            .collect()
+    };
+    names
         .iter()
         .map(|name| SpeedBin {
             name: name.clone(),
-            emg: emg_cycles
-                .iter()
-                .filter_map(|(ch, c)| band(c, name).map(|b| (ch.clone(), b)))
-                .collect(),
-            angles: angle_cycles
-                .iter()
-                .filter_map(|(ch, c)| band(c, name).map(|b| (ch.clone(), b)))
-                .collect(),
+            emg: of(&g.emg, name),
+            angles: of(&g.angles, name),
             gait: None,
         })
-        .collect::<Vec<_>>();
-    if bins.is_empty() {
-        return Err(DatasetError::Bad {
-            path: shown,
-            message: "no trial gave a full gait cycle of any channel".into(),
-        });
-    }
-    Ok(UserDataset {
-        bins,
-        mass: f.mass,
-        map: f.map.map(|m| dir.join(m)),
-        scale: f.scale.map(|m| dir.join(m)),
-    })
+        .collect()
 }
 
 /// Cuts `y(time)` into the cycles between consecutive `strikes` that it covers.
@@ -473,7 +682,7 @@ fn cut(
     y: &[f64],
     strikes: &[f64],
     channel: &str,
-    bin: &str,
+    (bin, recorded): (&str, bool),
     out: &mut Cycles,
 ) -> Result<(), String> {
     let inside = gait::strikes_within(strikes, time);
@@ -488,7 +697,7 @@ fn cut(
         let c = gait::normalise_cycle(channel, time, y, w[0], w[1]).map_err(|e| e.to_string())?;
         out.entry(channel.to_owned())
             .or_default()
-            .push((bin.to_owned(), c.to_vec()));
+            .push((bin.to_owned(), recorded, c.to_vec()));
     }
     Ok(())
 }

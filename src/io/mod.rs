@@ -8,6 +8,7 @@ pub mod falisse2019;
 pub mod gaitdata;
 pub mod hfd;
 pub mod npz;
+pub mod perry_burnfield;
 pub mod schwartz2008;
 
 use std::path::{Path, PathBuf};

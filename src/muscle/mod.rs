@@ -38,4 +38,7 @@ pub enum MuscleError {
     Singular { muscle: String },
     #[error("muscle {muscle}: integration step fell below its minimum at t = {time} s")]
     StepTooSmall { muscle: String, time: f64 },
+    /// A parameter source (muscle map, converted model's sidecar) could not be read.
+    #[error("{0}")]
+    Source(String),
 }

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use opensim_convert::OsimMuscle;
 
-use super::millard::{MillardParams, params::max_pennation_angle};
+use super::millard::{Millard, MillardParams, params::max_pennation_angle};
 use super::mujoco::RigidMuscle;
 use crate::io::hfd::HfdMuscle;
 use crate::sim::Model;
@@ -160,6 +160,27 @@ impl MuscleMap {
     }
 }
 
+/// The Millard muscles of `model`, in its muscle order: the rigid muscle's own force, optimal
+/// fiber and tendon slack lengths (from the MJCF), so an elastic pipeline differs from the
+/// rigid one in the tendon only. A model converted from OpenSim (`mjcf from-osim`) has its
+/// .osim's muscles in a sidecar (`NAME.muscles.json`): their force, lengths, pennation, other
+/// properties and curve parameters are taken as the .osim gives them.
+pub fn millard_muscles(model: &Model) -> Result<Vec<Millard>, super::MuscleError> {
+    let source = |e: &dyn std::fmt::Display| super::MuscleError::Source(e.to_string());
+    let map = MuscleMap::builtin().map_err(|e| source(&e))?;
+    let sidecar = crate::mjcf::from_osim::sidecar_path(Path::new(model.label()));
+    let (osim, lengths) = if sidecar.is_file() {
+        let m = crate::mjcf::from_osim::read_sidecar(&sidecar).map_err(|e| source(&e))?;
+        (m, LengthSource::Osim)
+    } else {
+        (Vec::new(), LengthSource::Mjcf)
+    };
+    millard_params(model, &osim, &[], &map, lengths)
+        .into_iter()
+        .map(|r| Millard::new(r.params))
+        .collect()
+}
+
 /// Millard parameters for every muscle of `model`, from the given sources.
 pub fn millard_params(
     model: &Model,
@@ -217,9 +238,16 @@ pub fn millard_params(
             // (OpenSim's ignore_tendon_compliance) rather than integrate a stiff ODE for nothing.
             params.ignore_tendon_compliance =
                 lts <= SHORT_TENDON_FRACTION * (lts + lopt) * (1.0 + 1e-12);
+            let mut fiso = Source::Mjcf;
+            if let (LengthSource::Osim, Some(o)) = (lengths, o) {
+                // The muscle's own model (a converted .osim): its force and the rest of it.
+                params.max_isometric_force = o.max_isometric_force;
+                apply_osim_properties(&mut params, o);
+                fiso = Source::Osim;
+            }
             SourcedParams {
                 params,
-                fiso: Source::Mjcf,
+                fiso,
                 lengths: lsrc,
                 pennation: psrc,
                 matched_osim: o.map(|m| m.name.clone()),
@@ -227,6 +255,52 @@ pub fn millard_params(
             }
         })
         .collect()
+}
+
+/// The .osim's scalar properties and curve parameters that a Millard muscle has, as given
+/// (OpenSim's property names; the rest stay at OpenSim's defaults).
+pub fn apply_osim_properties(params: &mut MillardParams, o: &OsimMuscle) {
+    let props = &o.properties;
+    for (key, field) in [
+        (
+            "max_contraction_velocity",
+            &mut params.max_contraction_velocity,
+        ),
+        ("fiber_damping", &mut params.fiber_damping),
+        (
+            "activation_time_constant",
+            &mut params.activation_time_constant,
+        ),
+        (
+            "deactivation_time_constant",
+            &mut params.deactivation_time_constant,
+        ),
+        ("minimum_activation", &mut params.minimum_activation),
+    ] {
+        if let Some(&v) = props.get(key) {
+            *field = v;
+        }
+    }
+    if let Some(&v) = props.get("ignore_tendon_compliance") {
+        params.ignore_tendon_compliance = v != 0.0;
+    }
+    // OpenSim's curve elements onto ours, property by property (same names).
+    let mut curves = serde_json::to_value(params.curves).expect("plain numbers");
+    for (element, field) in [
+        ("ActiveForceLengthCurve", "active_force_length"),
+        ("ForceVelocityCurve", "force_velocity"),
+        ("FiberForceLengthCurve", "fiber_force_length"),
+        ("TendonForceLengthCurve", "tendon_force_length"),
+    ] {
+        for (key, v) in o.curves.get(element).into_iter().flatten() {
+            if let Some(slot) = curves[field].get_mut(key) {
+                *slot = serde_json::json!(v);
+            }
+        }
+    }
+    if let Ok(c) = serde_json::from_value(curves) {
+        params.curves = c;
+    }
 }
 
 /// The table as CSV rows (header first).

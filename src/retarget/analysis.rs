@@ -48,6 +48,58 @@ pub struct Analysis {
     pub tendon_jump: bool,
     pub fit_ms_per_frame: f64,
     pub fit_frames_per_second: f64,
+    /// Independent coordinates held at a limit (within 1e-4 of a bound) on more than 5% of the
+    /// frames, with that percentage: a fit that sits at a limit follows its own range, not the
+    /// motion (a wrong sign convention, a source outside the target's range).
+    pub held_at_limit_pct: BTreeMap<String, f64>,
+}
+
+/// A coordinate within this of a bound is at the limit.
+pub const AT_LIMIT_TOLERANCE: f64 = 1e-4;
+/// Share of frames at a limit that the analysis flags (percent).
+pub const AT_LIMIT_FLAG_PCT: f64 = 5.0;
+
+impl Analysis {
+    /// One line per coordinate held at a limit, for stderr and the report.
+    pub fn limit_warnings(&self) -> Vec<String> {
+        self.held_at_limit_pct
+            .iter()
+            .map(|(name, pct)| {
+                format!(
+                    "{}: `{name}` is held at a joint limit on {pct:.0}% of frames (a sign \
+                     convention or a motion outside the model's range?)",
+                    self.model
+                )
+            })
+            .collect()
+    }
+}
+
+/// Per independent limited coordinate, the percentage of frames within
+/// [`AT_LIMIT_TOLERANCE`] of a bound, where it exceeds [`AT_LIMIT_FLAG_PCT`].
+fn held_at_limit(r: &Reference) -> BTreeMap<String, f64> {
+    let model = &r.model;
+    let (independent, _) = model.coupling_map(model.qpos0());
+    let n = r.qpos.len().max(1) as f64;
+    model
+        .index()
+        .joints
+        .iter()
+        .filter(|j| j.kind.nq() == 1 && independent.contains(&j.dof_adr))
+        .filter_map(|j| {
+            let [lo, hi] = j.range?;
+            let at = r
+                .qpos
+                .iter()
+                .filter(|q| {
+                    let v = q[j.qpos_adr];
+                    v <= lo + AT_LIMIT_TOLERANCE || v >= hi - AT_LIMIT_TOLERANCE
+                })
+                .count();
+            let pct = 100.0 * at as f64 / n;
+            (pct > AT_LIMIT_FLAG_PCT).then(|| (j.name.clone(), pct))
+        })
+        .collect()
 }
 
 impl Analysis {
@@ -129,6 +181,7 @@ impl Analysis {
             tendon_jump: max_jump > TENDON_JUMP_THRESHOLD,
             fit_ms_per_frame: 1e3 * r.fit_seconds_per_frame,
             fit_frames_per_second: 1.0 / r.fit_seconds_per_frame.max(1e-300),
+            held_at_limit_pct: held_at_limit(r),
         })
     }
 }

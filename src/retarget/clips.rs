@@ -27,6 +27,8 @@ pub struct Request<'a> {
     /// `.mot` coordinate map TOML; default: the gait2392 family's.
     pub coordinates: Option<&'a Path>,
     pub ignore_missing: bool,
+    /// The `.osim` the IK files were solved on: its coordinate ranges decide the knee's sign.
+    pub osim: Option<&'a Path>,
     /// `.trc` marker map (an .osim MarkerSet or a TOML).
     pub markers: Option<&'a Path>,
     /// Periodic walks: gait cycles and frames per cycle.
@@ -73,6 +75,7 @@ fn jobs(req: &Request, notes: &mut Vec<String>) -> Result<Vec<Job>, RetargetErro
     let mut jobs = Vec::new();
     // The coordinate and marker maps are read once, for every motion that needs them.
     let (mut coordinate_map, mut marker_map) = (None, None);
+    let ranges = req.osim.map(source::osim_ranges).transpose()?;
     for motion in req.motions {
         let path = PathBuf::from(motion);
         if has_ext(motion, &["mot", "sto"]) {
@@ -90,12 +93,17 @@ fn jobs(req: &Request, notes: &mut Vec<String>) -> Result<Vec<Job>, RetargetErro
                 });
             }
             let map = coordinate_map.as_ref().expect("read above");
-            let (fps, poses) =
-                source::mot_poses(req.source, &storage, motion, map, req.ignore_missing)?;
+            let options = source::MotOptions {
+                map,
+                ignore_missing: req.ignore_missing,
+                osim_ranges: ranges.as_ref(),
+            };
+            let read = source::mot_poses(req.source, &storage, motion, &options)?;
+            notes.extend(read.notes);
             jobs.push(Job::Poses {
                 label: motion.clone(),
-                poses,
-                fps,
+                poses: read.poses,
+                fps: read.fps,
             });
         } else if has_ext(motion, &["npz"]) {
             for clip in sites::npz_clips(&path, req.weights)? {

@@ -16,10 +16,12 @@ pub mod clips;
 pub mod convention;
 pub mod fit;
 pub mod ground;
+pub mod lab;
 pub mod npz;
 pub mod recorded;
 pub mod sites;
 pub mod source;
+pub mod trial;
 pub mod walk;
 
 use std::collections::BTreeMap;
@@ -72,6 +74,11 @@ pub struct Reference {
     pub ground_error: (f64, f64),
     /// Seconds spent fitting per frame.
     pub fit_seconds_per_frame: f64,
+    /// Time of the first frame (s): 0 for walks, the recording's own for recorded motion.
+    pub start: f64,
+    /// Where the recording's lab frame lies in the model's world (recorded motion: markers, IK
+    /// pelvis translations, force-plate loads); None for walks.
+    pub lab: Option<lab::LabFrame>,
 }
 
 /// The root coordinate that carries forward progression, and its sign along the forward axis.
@@ -186,6 +193,8 @@ pub fn walk_reference(
         fit_site_rmse,
         ground_error,
         fit_seconds_per_frame,
+        start: 0.0,
+        lab: None,
     };
     for k in 0..cycles * m {
         let t = k as f64 * h;
@@ -262,7 +271,8 @@ pub(crate) fn prepare_fit(
             sites: missing.join(", "),
         });
     }
-    let targets = site_poses(source, poses, &names)?;
+    let mut targets = site_poses(source, poses, &names)?;
+    in_plane(source, target, &names, &mut targets)?;
     let mut fitter = Fitter::new(target, weights, FitOptions::default())?;
     let shared: Vec<String> = target
         .index()
@@ -293,6 +303,34 @@ pub(crate) fn prepare_fit(
         .map(|q| adr.iter().map(|&(a, sign)| sign * q[a]).collect())
         .collect();
     Ok((fitter, names, targets, coords))
+}
+
+/// For a planar target (no sideways root translation) fitted to a 3D source: each frame's site
+/// targets moved sideways, together, so that the pelvis site lies in the target's plane. The
+/// plane cannot follow a subject who walks off the lab's axis (an overground trial's pelvis_tz),
+/// and the distance would stand as a site error on every site, frame after frame.
+fn in_plane(
+    source: &Model,
+    target: &Model,
+    names: &[String],
+    targets: &mut [Vec<fit::SitePose>],
+) -> Result<(), RetargetError> {
+    if lab::LabFrame::lateral(target) || !lab::LabFrame::lateral(source) {
+        return Ok(());
+    }
+    let Some(p) = names.iter().position(|n| n == "pelvis_mimic") else {
+        return Ok(());
+    };
+    let side = lab::LabFrame::of(source).rotation * nalgebra::Vector3::z();
+    let mut d = target.make_data();
+    d.set_pose(target.qpos0())?;
+    let site = target.site_id("pelvis_mimic")?;
+    let plane = side.dot(&nalgebra::Vector3::from(d.site_pos(site)));
+    for frame in targets.iter_mut() {
+        let shift = side * (plane - side.dot(&frame[p].pos));
+        frame.iter_mut().for_each(|s| s.pos += shift);
+    }
+    Ok(())
 }
 
 /// Fits every frame in order, each warm-started from the one before (the first from the

@@ -139,5 +139,7 @@ fn fit_recorded(
         fit_site_rmse,
         ground_error,
         fit_seconds_per_frame,
+        start: 0.0,
+        lab: None,
     })
 }

@@ -3,8 +3,8 @@
 use std::sync::Arc;
 
 use mujoco_rs::mujoco_c::{
-    mj_comPos, mj_comVel, mj_differentiatePos, mj_integratePos, mj_jac, mj_jacSite, mj_kinematics,
-    mj_passive, mj_rne, mj_tendon, mj_transmission,
+    mj_applyFT, mj_comPos, mj_comVel, mj_differentiatePos, mj_integratePos, mj_jac, mj_jacSite,
+    mj_kinematics, mj_passive, mj_rne, mj_tendon, mj_transmission,
 };
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::DMatrix;
@@ -310,6 +310,32 @@ impl Data {
                 std::ptr::null_mut(),
                 &point,
                 b as i32,
+            );
+        }
+    }
+
+    /// Adds to `qfrc` (nv) the generalised force of a world-frame `force` (N) acting at the
+    /// world `point` moving with body `b`, and a world-frame `torque` (N m) on it: J_p' F +
+    /// J_r' T (`mj_applyFT`). Needs [`Data::kinematics`] (or any stage after it) first.
+    pub fn apply_wrench(
+        &mut self,
+        b: usize,
+        point: [f64; 3],
+        force: [f64; 3],
+        torque: [f64; 3],
+        qfrc: &mut [f64],
+    ) {
+        assert!(b < self.model.nbody() && qfrc.len() == self.model.nv());
+        // SAFETY: body id and buffer size checked; mj_applyFT adds into nv values.
+        unsafe {
+            mj_applyFT(
+                self.model.raw().ffi(),
+                self.raw.ffi_mut(),
+                &force,
+                &torque,
+                &point,
+                b as i32,
+                qfrc.as_mut_ptr(),
             );
         }
     }

@@ -131,6 +131,22 @@ impl Model {
         }
     }
 
+    /// The same model with MuJoCo's contacts switched off (`mjDSBL_CONTACT`): for simulations
+    /// whose ground reaction is applied from measured loads, as OpenSim's CMC applies them.
+    pub fn with_contacts_disabled(&self) -> Model {
+        let mut raw = (*self.raw).clone();
+        // SAFETY: a flag in the model's own options; the copy is ours alone.
+        unsafe {
+            raw.ffi_mut().opt.disableflags |=
+                mujoco_rs::mujoco_c::mjtDisableBit::mjDSBL_CONTACT as i32;
+        }
+        Model {
+            raw: Arc::new(raw),
+            index: Arc::clone(&self.index),
+            label: self.label.clone(),
+        }
+    }
+
     /// The same model with another integration timestep (s), e.g. one that divides a
     /// reference's frame period.
     pub fn with_timestep(&self, timestep: f64) -> Model {

@@ -10,6 +10,7 @@ pub mod cases;
 pub mod curves;
 pub mod drive;
 pub mod equilibrium;
+pub mod inextensible;
 pub mod integrate;
 pub mod params;
 pub mod state;
