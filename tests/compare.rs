@@ -138,6 +138,8 @@ fn arm_flexion(force: f64, acceleration: f64) -> Reference {
         fit_site_rmse: 0.0,
         ground_error: (0.0, 0.0),
         fit_seconds_per_frame: 0.0,
+        start: 0.0,
+        lab: None,
     }
 }
 

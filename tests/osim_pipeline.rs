@@ -19,7 +19,13 @@ fn opensim_ik_becomes_a_reference_of_the_converted_model() {
     let mot = shared("opensim-models/Gait10dof18musc/subject01_walk_IK.mot");
     let storage = opensim_convert::Storage::read(&mot).unwrap();
     let map = Default::default();
-    let (fps, poses) = source::mot_poses(&model, &storage, "IK.mot", &map, false).unwrap();
+    let options = source::MotOptions {
+        map: &map,
+        ignore_missing: false,
+        osim_ranges: None,
+    };
+    let read = source::mot_poses(&model, &storage, "IK.mot", &options).unwrap();
+    let (fps, poses) = (read.fps, read.poses);
     assert!((fps - 60.0).abs() < 1e-6);
     use musclebench::retarget::fit;
     let weights = fit::read_match(fit::DEFAULT_MATCH, "default").unwrap();

@@ -2,7 +2,8 @@
 //! bin is retargeted onto each model (`retarget`), the activations that produce it are solved
 //! with each musculotendon model on the same kinematics, paths and moment arms (`solve`), and
 //! the results are scored against the data set's EMG and kinematics (`score`), as the benchmark
-//! paper's Table III and Figs. 3-4.
+//! paper's Table III and Figs. 3-4. A user data set's trials recorded with their ground
+//! reactions are run as recorded instead of walked ([`recorded`]).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -10,21 +11,24 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::io::gaitdata::SpeedBin;
 use crate::mirl::PolicySpec;
-use crate::muscle::millard::Millard;
-use crate::muscle::sources::{self, LengthSource};
-use crate::retarget::{self, Reference, fit};
+use crate::muscle::sources;
+use crate::retarget::{self, Analysis, Reference, fit};
 use crate::score::{
     self,
-    map::ChannelMap,
-    table::{Rollout, ScoreTable},
+    table::{Rollout, ScoreTable, Waveforms},
 };
 use crate::sim::Model;
 use crate::solve::{self, ElasticMuscles, InverseOptions, InverseResult, Pipeline, TrackOptions};
 
+mod inputs;
+mod policy;
+mod recorded;
 mod results;
-pub use results::frame_ranges;
+use inputs::{Inputs, SCALED};
+use policy::{check_policies, roll_out_policy};
+use recorded::{Recorded, TrialRun};
+pub use results::{Diagnostics, frame_ranges};
 use results::{diagnostics, waveforms};
 
 /// How the activations are found.
@@ -51,6 +55,8 @@ impl Mode {
 pub struct Options {
     pub dataset: String,
     pub models: Vec<String>,
+    /// Empty: the data set's default (rigid and elastic; with recorded trials also
+    /// opensim-so).
     pub pipelines: Vec<Pipeline>,
     pub mode: Mode,
     /// Source model the data set's walk is posed on.
@@ -102,46 +108,6 @@ pub enum BenchmarkError {
     Muscle(#[from] crate::muscle::MuscleError),
 }
 
-/// Per model, pipeline and bin: what the solve needed.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct Diagnostics {
-    pub model: String,
-    pub pipeline: String,
-    pub bin: String,
-    pub frames: usize,
-    pub speed_m_per_s: f64,
-    pub stride_time_s: f64,
-    pub site_rmse_m: f64,
-    /// RMS and max over frames of the largest joint reserve (N m).
-    pub reserve_rms: f64,
-    pub reserve_max: f64,
-    /// RMS over frames of the root residual (largest component, N or N m).
-    pub root_residual_rms: f64,
-    /// Mean vertical ground reaction over body weight.
-    pub mean_vertical_grf_bw: f64,
-    pub qp_failures: usize,
-    pub frames_needing_reserves: usize,
-    /// Those frames, and the frames whose QP did not converge, as inclusive ranges.
-    pub reserve_frame_ranges: Vec<[usize; 2]>,
-    pub qp_failure_ranges: Vec<[usize; 2]>,
-    /// Elastic equilibria evaluated with a rigid tendon because they had no solution.
-    pub equilibrium_fallbacks: usize,
-    pub solve_ms_per_frame: f64,
-    pub fit_ms_per_frame: f64,
-    /// `track` only: simulated seconds completed of the reference's, whether the model fell,
-    /// and the RMS tracking errors (joints in degrees, root position in m).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub completed_s: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reference_s: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fell: Option<bool>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub joint_tracking_rms_deg: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub root_tracking_rms_m: Option<f64>,
-}
-
 /// The run's results.
 #[derive(Debug)]
 pub struct Outcome {
@@ -150,6 +116,10 @@ pub struct Outcome {
     pub diagnostics: Vec<Diagnostics>,
     /// Wall time per stage (s).
     pub stages: Vec<(String, f64)>,
+    /// What was decided along the way (conventions, skipped columns, trial kinds).
+    pub notes: Vec<String>,
+    /// What looks wrong and was not refused (coordinates held at a joint limit).
+    pub warnings: Vec<String>,
 }
 
 /// The label a model/pipeline pair has in the tables.
@@ -168,54 +138,10 @@ pub fn label(model: &Model, pipeline: &str) -> String {
     format!("{base}{scaled} {pipeline}")
 }
 
-/// `name` scaled by `factors` (to `mass` kg when given), compiled from memory; its label says
-/// so, which [`label`] reads.
-fn scaled_model(
-    name: &str,
-    factors: &crate::mjcf::ScaleFactors,
-    mass: Option<f64>,
-) -> Result<Model, crate::mjcf::MjcfError> {
-    let path =
-        crate::models::resolve(name).map_err(|e| crate::mjcf::MjcfError::Invalid(e.to_string()))?;
-    let mut doc = crate::mjcf::Document::load(&path)?;
-    let source = Path::new(&factors.source)
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    crate::mjcf::scale(
-        &mut doc,
-        factors,
-        mass,
-        &mut crate::mjcf::EditLog::default(),
-    )?;
-    doc.label = format!("{} {SCALED} {source})", doc.label);
-    doc.compile()
-}
-
-/// What a scaled model's label carries, and its name's suffix.
-const SCALED: &str = "(scaled by";
-const SCALED_SUFFIX: &str = "-scaled";
-
-/// Millard muscles for the elastic pipeline: the rigid muscle's own force, optimal fiber and
-/// tendon slack lengths (from the MJCF), so the two pipelines differ in the tendon only. A
-/// model converted from OpenSim (`mjcf from-osim`) has its .osim's parameters in a sidecar
-/// (`NAME.muscles.json`), which also gives pennation.
+/// The model's Millard muscles (the `elastic` and `opensim-so` pipelines), as
+/// [`sources::millard_muscles`] makes them.
 pub fn elastic_muscles(model: &Model) -> Result<ElasticMuscles, BenchmarkError> {
-    let map = sources::MuscleMap::builtin().map_err(|e| BenchmarkError::Invalid(e.to_string()))?;
-    let sidecar = crate::mjcf::from_osim::sidecar_path(std::path::Path::new(model.label()));
-    let (osim, lengths) = if sidecar.is_file() {
-        let m = crate::mjcf::from_osim::read_sidecar(&sidecar)
-            .map_err(|e| BenchmarkError::Invalid(e.to_string()))?;
-        (m, LengthSource::Osim)
-    } else {
-        (Vec::new(), LengthSource::Mjcf)
-    };
-    let rows = sources::millard_params(model, &osim, &[], &map, lengths);
-    Ok(ElasticMuscles(
-        rows.into_iter()
-            .map(|r| Millard::new(r.params))
-            .collect::<Result<_, _>>()?,
-    ))
+    Ok(ElasticMuscles(sources::millard_muscles(model)?))
 }
 
 /// What [`run`] tells its caller as it goes.
@@ -225,6 +151,93 @@ pub enum Progress<'a> {
     Stage { name: &'a str, units: usize },
     /// A unit of the current stage finished.
     Done(&'a str),
+}
+
+/// What the solve stage runs for a model and bin: a solver with a muscle model, or a policy's
+/// rollout (by index into `Options::policies`).
+#[derive(Debug, Clone, Copy)]
+enum Job {
+    Solve(Pipeline),
+    Policy(usize),
+}
+
+/// What a solve runs on: a walked bin's reference, or a recorded trial.
+#[derive(Debug, Clone, Copy)]
+enum Motion {
+    /// Index into the walks (model, bin).
+    Walk(usize),
+    /// Index into the trial runs.
+    Trial(usize),
+}
+
+/// The pipelines of the run: as asked, or the data set's default.
+fn pipelines(options: &Options, inputs: &Inputs) -> Vec<Pipeline> {
+    if !options.pipelines.is_empty() {
+        return options.pipelines.clone();
+    }
+    let mut p = vec![Pipeline::Rigid, Pipeline::Elastic];
+    if inputs.user.as_ref().is_some_and(|u| !u.recorded.is_empty()) {
+        p.push(Pipeline::OpenSimSo);
+    }
+    p
+}
+
+/// A (model, bin) pair by index.
+type ModelBin = (usize, usize);
+
+/// Every (model, walked bin) reference, in parallel, in job order.
+fn walks(
+    inputs: &Inputs,
+    options: &Options,
+    weights: &BTreeMap<String, fit::Weights>,
+    progress: &(dyn Fn(Progress<'_>) + Sync),
+) -> Result<Vec<(ModelBin, Reference)>, BenchmarkError> {
+    let jobs: Vec<(usize, usize)> = (0..inputs.models.len())
+        .flat_map(|m| (0..inputs.walked.len()).map(move |b| (m, b)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(m, b)| {
+            let r = retarget::walk_reference(
+                inputs.source_for(m),
+                &inputs.models[m].1,
+                &inputs.walked[b],
+                options.cycles,
+                options.frames_per_cycle,
+                weights,
+            );
+            progress(Progress::Done(&format!(
+                "{} {}",
+                inputs.models[m].0, inputs.walked[b].name
+            )));
+            Ok(((m, b), r?))
+        })
+        .collect()
+}
+
+/// Every (model, recorded trial), in parallel, in job order.
+fn trial_runs(
+    inputs: &Inputs,
+    weights: &BTreeMap<String, fit::Weights>,
+    progress: &(dyn Fn(Progress<'_>) + Sync),
+) -> Result<Vec<TrialRun>, BenchmarkError> {
+    let Some(user) = inputs.user.as_ref().filter(|u| !u.recorded.is_empty()) else {
+        return Ok(Vec::new());
+    };
+    let recorded = Recorded::new(user)?;
+    let jobs: Vec<(usize, usize)> = (0..inputs.models.len())
+        .flat_map(|m| (0..user.recorded.len()).map(move |t| (m, t)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(m, t)| {
+            let model = (m, &inputs.models[m].1);
+            let r = recorded.run(t, model, inputs.source_for(m), weights);
+            progress(Progress::Done(&format!(
+                "{} {}",
+                inputs.models[m].0, user.recorded[t].name
+            )));
+            r
+        })
+        .collect()
 }
 
 /// Runs the benchmark; `progress` is told each stage and each finished unit of work.
@@ -240,90 +253,14 @@ pub fn run(
     check_policies(options)?;
     let mut stages = Vec::new();
     let t0 = Instant::now();
-    let invalid = |e: &dyn std::fmt::Display| BenchmarkError::Invalid(e.to_string());
-    // The bins scored against, and the bins walked (Falisse's walk borrows Schwartz's timing:
-    // its export has no speed or cadence; see `retarget::dataset_bin`).
-    let mut user_map: Option<PathBuf> = None;
-    let mut user_scale: Option<(PathBuf, Option<f64>)> = None;
-    let (human, walked): (Vec<SpeedBin>, Vec<SpeedBin>) = match options.dataset.as_str() {
-        "schwartz2008" => {
-            let bins = crate::io::schwartz2008::load()
-                .map_err(|e| invalid(&e))?
-                .bins;
-            (bins.clone(), bins)
-        }
-        "falisse2019" => {
-            let path = crate::io::falisse2019::default_path();
-            let data = crate::io::falisse2019::read(&path).map_err(|e| invalid(&e))?;
-            let walk = retarget::dataset_bin("falisse2019").map_err(|e| invalid(&e))?;
-            (vec![data.bin], vec![walk])
-        }
-        path if path.ends_with(".toml") => {
-            let data = crate::emg::dataset::load(Path::new(path)).map_err(|e| invalid(&e))?;
-            user_map = data.map.clone();
-            user_scale = data.scale.clone().map(|f| (f, data.mass));
-            let walked = data
-                .bins
-                .iter()
-                .map(|b| retarget::walk_bin(b).map_err(|e| invalid(&format!("{path}: {e}"))))
-                .collect::<Result<Vec<_>, _>>()?;
-            (data.bins, walked)
-        }
-        other => {
-            return Err(BenchmarkError::Invalid(format!(
-                "unknown data set `{other}` (schwartz2008, falisse2019, or a data set .toml)"
-            )));
-        }
-    };
-    let human: Vec<SpeedBin> = match &options.bins {
-        None => human,
-        Some(names) => {
-            for n in names {
-                if !human.iter().any(|b| &b.name == n) {
-                    let all: Vec<&str> = human.iter().map(|b| b.name.as_str()).collect();
-                    return Err(BenchmarkError::Invalid(format!(
-                        "{}: no speed bin `{n}` (bins: {})",
-                        options.dataset,
-                        all.join(", ")
-                    )));
-                }
-            }
-            human
-                .into_iter()
-                .filter(|b| names.contains(&b.name))
-                .collect()
-        }
-    };
-    let walked: Vec<SpeedBin> = walked
-        .into_iter()
-        .filter(|w| human.iter().any(|h| h.name == w.name))
-        .collect();
-    // A user data set names its channels as Schwartz 2008 does unless it brings a map.
-    let map = match &user_map {
-        Some(p) => ChannelMap::read(p).map_err(|e| invalid(&e))?,
-        None => ChannelMap::builtin_for(&options.dataset)
-            .or_else(|| ChannelMap::builtin_for("schwartz2008"))
-            .expect("built-in map"),
-    };
-    let source = Model::from_file(crate::models::resolve(&options.source)?)?;
-    let mut models = Vec::new();
-    for name in &options.models {
-        models.push((
-            name.clone(),
-            Model::from_file(crate::models::resolve(name)?)?,
+    let inputs = inputs::read(options)?;
+    let pipelines = pipelines(options, &inputs);
+    if options.mode == Mode::Track && pipelines.contains(&Pipeline::OpenSimSo) {
+        return Err(BenchmarkError::Invalid(
+            "--mode track: the opensim-so pipeline is static optimization, frame by frame, with \
+             nothing to simulate (choose --pipelines rigid,elastic)"
+                .into(),
         ));
-    }
-    // A data set that gives the subject's scale factors adds each model scaled by them, and
-    // walks them on the source scaled the same way (so the walk's speed and stride follow the
-    // scaled leg length).
-    let mut scaled_source = None;
-    if let Some((factors, mass)) = &user_scale {
-        let f = crate::mjcf::read_factors(factors).map_err(|e| invalid(&e))?;
-        let scaled = |name: &str| scaled_model(name, &f, *mass).map_err(|e| invalid(&e));
-        scaled_source = Some(scaled(&options.source)?);
-        for name in &options.models {
-            models.push((format!("{name}{SCALED_SUFFIX}"), scaled(name)?));
-        }
     }
     let weights = fit::read_match(fit::DEFAULT_MATCH, "default match table")?;
     stages.push((
@@ -332,38 +269,17 @@ pub fn run(
     ));
 
     let t1 = Instant::now();
-    let jobs: Vec<(usize, usize)> = (0..models.len())
-        .flat_map(|m| (0..human.len()).map(move |b| (m, b)))
-        .collect();
+    let n_trials = inputs.user.as_ref().map_or(0, |u| u.recorded.len());
     progress(Progress::Stage {
         name: "retarget",
-        units: jobs.len(),
+        units: inputs.models.len() * (inputs.walked.len() + n_trials),
     });
-    let references: Vec<Reference> = jobs
-        .par_iter()
-        .map(|&(m, b)| {
-            let from = match &scaled_source {
-                Some(s) if models[m].0.ends_with(SCALED_SUFFIX) => s,
-                _ => &source,
-            };
-            let r = retarget::walk_reference(
-                from,
-                &models[m].1,
-                &walked[b],
-                options.cycles,
-                options.frames_per_cycle,
-                &weights,
-            );
-            progress(Progress::Done(&format!(
-                "{} {}",
-                models[m].0, human[b].name
-            )));
-            r
-        })
-        .collect::<Result<_, _>>()?;
+    let walks = walks(&inputs, options, &weights, progress)?;
+    let trials = trial_runs(&inputs, &weights, progress)?;
     stages.push(("retarget".to_owned(), t1.elapsed().as_secs_f64()));
 
     let t2 = Instant::now();
+    let models = &inputs.models;
     let policy_of = |m: usize| {
         options
             .policies
@@ -372,27 +288,37 @@ pub fn run(
     };
     let elastic: Vec<Option<ElasticMuscles>> = (0..models.len())
         .map(|m| {
-            let needed = options.pipelines.contains(&Pipeline::Elastic)
+            let needed = pipelines.iter().any(|p| p.needs_millard())
                 || policy_of(m).is_some_and(|i| options.policies[i].1.elastic);
             needed.then(|| elastic_muscles(&models[m].1)).transpose()
         })
         .collect::<Result<_, _>>()?;
-    let solves: Vec<(usize, Job)> = (0..jobs.len())
-        .flat_map(|j| {
-            let policy = policy_of(jobs[j].0).map(Job::Policy);
-            options
-                .pipelines
-                .iter()
-                .map(move |&p| (j, Job::Solve(p)))
-                .chain(policy.map(|p| (j, p)))
-        })
-        .collect();
+    let mut solves: Vec<(Motion, Job)> = Vec::new();
+    for (w, ((m, _), _)) in walks.iter().enumerate() {
+        solves.extend(pipelines.iter().map(|&p| (Motion::Walk(w), Job::Solve(p))));
+        solves.extend(policy_of(*m).map(|i| (Motion::Walk(w), Job::Policy(i))));
+    }
+    for t in 0..trials.len() {
+        solves.extend(pipelines.iter().map(|&p| (Motion::Trial(t), Job::Solve(p))));
+    }
     let job_name = |job: Job| match job {
         Job::Solve(p) => p.name(),
         Job::Policy(i) => options.policies[i].1.pipeline_name(),
     };
-    let inverse_options = InverseOptions::default();
-    let track_options = TrackOptions::default();
+    let what = |motion: Motion| match motion {
+        Motion::Walk(w) => {
+            let ((m, b), _) = walks[w];
+            (m, inputs.walked[b].name.clone())
+        }
+        Motion::Trial(t) => {
+            let run = &trials[t];
+            let user = inputs
+                .user
+                .as_ref()
+                .expect("trials come from a user data set");
+            (run.model, user.recorded[run.trial].name.clone())
+        }
+    };
     let stage = format!("solve ({})", options.mode.name());
     progress(Progress::Stage {
         name: &stage,
@@ -400,24 +326,23 @@ pub fn run(
     });
     let results: Vec<InverseResult> = solves
         .par_iter()
-        .map(|&(j, job)| {
-            let m = jobs[j].0;
-            let (reference, e) = (&references[j], elastic[m].as_ref());
-            let r = match (job, options.mode) {
-                (Job::Solve(p), Mode::Inverse) => {
-                    solve::inverse(reference, p, e, &inverse_options).map_err(Into::into)
+        .map(|&(motion, job)| {
+            let (m, name) = what(motion);
+            let e = elastic[m].as_ref();
+            let r = match (motion, job) {
+                (Motion::Walk(w), Job::Solve(p)) => solve_walk(&walks[w].1, p, e, options.mode),
+                (Motion::Walk(w), Job::Policy(i)) => {
+                    roll_out_policy(&walks[w].1, &options.policies[i].1, e)
                 }
-                (Job::Solve(p), Mode::Track) => {
-                    solve::track(reference, p, e, &inverse_options, &track_options)
-                        .map_err(Into::into)
+                (Motion::Trial(t), Job::Solve(p)) => {
+                    recorded::solve(&trials[t], p, e, options.mode)
                 }
-                (Job::Policy(i), _) => roll_out_policy(reference, &options.policies[i].1, e),
+                (Motion::Trial(_), Job::Policy(_)) => unreachable!("no policies on trials"),
             };
             progress(Progress::Done(&format!(
-                "{} {} {}",
+                "{} {} {name}",
                 models[m].0,
-                job_name(job),
-                human[jobs[j].1].name
+                job_name(job)
             )));
             r
         })
@@ -425,114 +350,179 @@ pub fn run(
     stages.push((stage, t2.elapsed().as_secs_f64()));
 
     let t3 = Instant::now();
-    let mut rollouts: BTreeMap<String, Rollout> = BTreeMap::new();
-    let mut order = Vec::new();
-    let mut diags = Vec::new();
-    for (&(j, job), result) in solves.iter().zip(&results) {
-        let (m, b) = jobs[j];
-        let l = label(&models[m].1, job_name(job));
-        if !rollouts.contains_key(&l) {
-            order.push(l.clone());
-        }
-        let entry = rollouts.entry(l.clone()).or_insert_with(|| Rollout {
-            label: l.clone(),
-            bins: BTreeMap::new(),
-        });
-        if let Some(w) = waveforms(&references[j], result, &map) {
-            entry.bins.insert(human[b].name.clone(), w);
-        }
-        diags.push(diagnostics(
-            &models[m].0,
-            job_name(job),
-            &human[b].name,
-            &references[j],
-            result,
-        ));
-    }
-    let rollouts: Vec<Rollout> = order
-        .iter()
-        .map(|l| rollouts.remove(l).expect("inserted"))
-        .collect();
-    let diag_json = serde_json::to_string_pretty(&diags)
+    let assembled = assemble(&inputs, &walks, &trials, &solves, &results, &job_name);
+    let diag_json = serde_json::to_string_pretty(&assembled.diagnostics)
         .expect("serialisable")
         .into_bytes();
+    let run_json = serde_json::to_string_pretty(&serde_json::json!({
+        "dataset": options.dataset,
+        "mode": options.mode.name(),
+        "pipelines": pipelines.iter().map(|p| p.name()).collect::<Vec<_>>(),
+        "trials": inputs.user.as_ref().map(|u| {
+            u.trial_kinds
+                .iter()
+                .map(|(trial, kind)| serde_json::json!({"trial": trial, "kind": kind}))
+                .collect::<Vec<_>>()
+        }),
+        "notes": assembled.notes,
+        "warnings": assembled.warnings,
+    }))
+    .expect("serialisable")
+    .into_bytes();
+    let mut extra = vec![
+        ("diagnostics.json".to_owned(), diag_json),
+        ("run.json".to_owned(), run_json),
+    ];
+    extra.extend(assembled.files);
     let (table, files) = score::write_report(
-        &human,
-        &rollouts,
-        &map,
+        &inputs.human,
+        &assembled.rollouts,
+        &inputs.map,
         &options.out,
         options.force,
-        vec![("diagnostics.json", diag_json)],
+        extra,
     )?;
     stages.push(("score and write".to_owned(), t3.elapsed().as_secs_f64()));
     Ok(Outcome {
         table,
         files,
-        diagnostics: diags,
+        diagnostics: assembled.diagnostics,
         stages,
+        notes: assembled.notes,
+        warnings: assembled.warnings,
     })
 }
 
-/// What the solve stage runs for a model and bin: a solver with a muscle model, or a policy's
-/// rollout (by index into `Options::policies`).
-#[derive(Debug, Clone, Copy)]
-enum Job {
-    Solve(Pipeline),
-    Policy(usize),
+/// One walked reference solved with `pipeline`.
+fn solve_walk(
+    reference: &Reference,
+    pipeline: Pipeline,
+    elastic: Option<&ElasticMuscles>,
+    mode: Mode,
+) -> Result<InverseResult, BenchmarkError> {
+    let options = InverseOptions::default();
+    Ok(match mode {
+        Mode::Inverse => solve::inverse(reference, pipeline, elastic, &options)?,
+        Mode::Track => solve::track(
+            reference,
+            pipeline,
+            elastic,
+            &options,
+            &TrackOptions::default(),
+        )?,
+    })
 }
 
-/// Each policy names a model of the run, once; this build must be able to run policies.
-fn check_policies(options: &Options) -> Result<(), BenchmarkError> {
-    for (k, (model, spec)) in options.policies.iter().enumerate() {
-        if !options.models.contains(model) {
-            return Err(BenchmarkError::Invalid(format!(
-                "policy {}: model `{model}` is not among the run's models ({})",
-                spec.file.display(),
-                options.models.join(", ")
-            )));
-        }
-        if options.policies[..k].iter().any(|(m, _)| m == model) {
-            return Err(BenchmarkError::Invalid(format!(
-                "policy {}: model `{model}` already has a policy (one per model)",
-                spec.file.display()
-            )));
-        }
-        if !cfg!(feature = "rl") {
-            return Err(BenchmarkError::Invalid(format!(
-                "policy {}: this build has no policy support; build with `--features rl` \
-                 (cargo run --release --features rl --bin compare)",
-                spec.file.display()
-            )));
+/// The scored waveforms per label and bin, the diagnostics, the per-trial files and the notes.
+struct Assembled {
+    rollouts: Vec<Rollout>,
+    diagnostics: Vec<Diagnostics>,
+    files: Vec<(String, Vec<u8>)>,
+    notes: Vec<String>,
+    warnings: Vec<String>,
+}
+
+fn assemble<'o>(
+    inputs: &Inputs,
+    walks: &[((usize, usize), Reference)],
+    trials: &[TrialRun],
+    solves: &[(Motion, Job)],
+    results: &[InverseResult],
+    job_name: &dyn Fn(Job) -> &'o str,
+) -> Assembled {
+    let (models, map) = (&inputs.models, &inputs.map);
+    let mut rollouts: BTreeMap<String, Rollout> = BTreeMap::new();
+    let mut order = Vec::new();
+    let mut out = Assembled {
+        rollouts: Vec::new(),
+        diagnostics: Vec::new(),
+        files: Vec::new(),
+        notes: inputs
+            .user
+            .as_ref()
+            .map(|u| u.notes.clone())
+            .unwrap_or_default(),
+        warnings: Vec::new(),
+    };
+    out.notes.extend(inputs.notes.iter().cloned());
+    if let Some(u) = &inputs.user {
+        for (trial, kind) in &u.trial_kinds {
+            out.notes.push(format!("{trial}: {kind}"));
         }
     }
-    Ok(())
-}
-
-#[cfg(feature = "rl")]
-fn roll_out_policy(
-    reference: &Reference,
-    spec: &PolicySpec,
-    elastic: Option<&ElasticMuscles>,
-) -> Result<InverseResult, BenchmarkError> {
-    let millard = if spec.elastic {
-        elastic.map(|e| e.0.clone())
-    } else {
-        None
+    for run in trials {
+        if let Ok(a) = Analysis::of(&run.reference) {
+            out.warnings.extend(a.limit_warnings());
+        }
+        out.notes.extend(run.notes.iter().cloned());
+    }
+    let mut add = |l: String, bin: &str, w: Waveforms| {
+        if !rollouts.contains_key(&l) {
+            order.push(l.clone());
+        }
+        let entry = rollouts.entry(l.clone()).or_insert_with(|| Rollout {
+            label: l,
+            bins: BTreeMap::new(),
+        });
+        let merged = match entry.bins.remove(bin) {
+            Some(old) => recorded::merge(old, w),
+            None => w,
+        };
+        entry.bins.insert(bin.to_owned(), merged);
     };
-    crate::mirl::rollout::policy_result(reference, spec, millard)
-        .map_err(|e| BenchmarkError::Invalid(format!("policy {}: {e}", spec.file.display())))
-}
-
-#[cfg(not(feature = "rl"))]
-fn roll_out_policy(
-    _: &Reference,
-    spec: &PolicySpec,
-    _: Option<&ElasticMuscles>,
-) -> Result<InverseResult, BenchmarkError> {
-    Err(BenchmarkError::Invalid(format!(
-        "policy {}: this build has no policy support (feature `rl`)",
-        spec.file.display()
-    )))
+    for (&(motion, job), result) in solves.iter().zip(results) {
+        match motion {
+            Motion::Walk(w) => {
+                let ((m, b), reference) = &walks[w];
+                let bin = &inputs.walked[*b].name;
+                let l = label(&models[*m].1, job_name(job));
+                if let Some(wf) = waveforms(reference, result, map) {
+                    add(l, bin, wf);
+                }
+                let mut d = diagnostics(&models[*m].0, job_name(job), bin, reference, result);
+                d.kind = "walked";
+                out.diagnostics.push(d);
+            }
+            Motion::Trial(t) => {
+                let run = &trials[t];
+                let user = inputs
+                    .user
+                    .as_ref()
+                    .expect("trials come from a user data set");
+                let trial = &user.recorded[run.trial];
+                let model = &models[run.model];
+                let l = label(&model.1, job_name(job));
+                if let Some(wf) = recorded::waveforms(trial, &run.reference, result, map) {
+                    add(l.clone(), &trial.bin, wf);
+                }
+                let mut d =
+                    diagnostics(&model.0, job_name(job), &trial.bin, &run.reference, result);
+                d.kind = "recorded";
+                d.trial = Some(trial.name.clone());
+                d.route = Some(run.route);
+                out.diagnostics.push(d);
+                let folder = format!("trials/{}", recorded::file_name(&trial.name));
+                let stem = format!("{folder}/{}", recorded::file_name(&l.replace(' ', "_")));
+                out.files
+                    .extend(recorded::storage_files(&stem, &run.reference, result));
+                // Inverse dynamics is the same for every pipeline on a model: once.
+                let model_stem = format!("{folder}/{}", recorded::file_name(&label(&model.1, "")));
+                let id = recorded::inverse_dynamics_file(
+                    model_stem.trim_end_matches('_'),
+                    &run.reference,
+                    result,
+                );
+                if !out.files.iter().any(|(name, _)| *name == id.0) {
+                    out.files.push(id);
+                }
+            }
+        }
+    }
+    out.rollouts = order
+        .iter()
+        .map(|l| rollouts.remove(l).expect("inserted"))
+        .collect();
+    out
 }
 
 /// `base`, or `base-2`, `base-3`, ... : the first that does not exist yet.

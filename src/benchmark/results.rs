@@ -3,10 +3,63 @@
 
 use crate::retarget::Reference;
 use crate::retarget::convention;
+use crate::retarget::trial::Route;
 use crate::score::{map::ChannelMap, table::Waveforms};
 use crate::solve::InverseResult;
 
-use super::Diagnostics;
+/// Per model, pipeline and bin (or recorded trial): what the solve needed.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Diagnostics {
+    pub model: String,
+    pub pipeline: String,
+    pub bin: String,
+    /// `walked` (a bin's mean angles made a walk) or `recorded` (a trial run as recorded with
+    /// its measured loads).
+    pub kind: &'static str,
+    /// The recorded trial's name, and how it reached the model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trial: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub route: Option<Route>,
+    pub frames: usize,
+    pub speed_m_per_s: f64,
+    pub stride_time_s: f64,
+    pub site_rmse_m: f64,
+    /// RMS and max over frames of the largest joint reserve (N m).
+    pub reserve_rms: f64,
+    pub reserve_max: f64,
+    /// RMS over frames of the root residual (largest component, N or N m).
+    pub root_residual_rms: f64,
+    /// The root residuals as OpenSim reports them: the largest force component (N) and the
+    /// largest moment component (N m), RMS and max over frames.
+    pub residual_force_rms_n: f64,
+    pub residual_force_max_n: f64,
+    pub residual_moment_rms_nm: f64,
+    pub residual_moment_max_nm: f64,
+    /// Mean vertical ground reaction over body weight.
+    pub mean_vertical_grf_bw: f64,
+    pub qp_failures: usize,
+    pub frames_needing_reserves: usize,
+    /// Those frames, and the frames whose QP did not converge, as inclusive ranges.
+    pub reserve_frame_ranges: Vec<[usize; 2]>,
+    pub qp_failure_ranges: Vec<[usize; 2]>,
+    /// Elastic equilibria evaluated with a rigid tendon because they had no solution.
+    pub equilibrium_fallbacks: usize,
+    pub solve_ms_per_frame: f64,
+    pub fit_ms_per_frame: f64,
+    /// `track` only: simulated seconds completed of the reference's, whether the model fell,
+    /// and the RMS tracking errors (joints in degrees, root position in m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub completed_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fell: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint_tracking_rms_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root_tracking_rms_m: Option<f64>,
+}
 
 /// Cycles 2.. of a solved reference as waveforms (the first cycle lets activation settle), with
 /// the kinematics that were solved for: the reference's, or a tracking run's simulated ones.
@@ -77,32 +130,46 @@ pub(super) fn diagnostics(
     r: &InverseResult,
 ) -> Diagnostics {
     let n = r.residuals.len().max(1) as f64;
-    let per_frame = |root: bool| -> Vec<f64> {
+    // Per frame, the largest |residual| over the rows `keep` selects.
+    let per_frame = |keep: &dyn Fn(usize) -> bool| -> Vec<f64> {
         r.residuals
             .iter()
             .map(|res| {
                 res.iter()
-                    .zip(&r.root_rows)
-                    .filter(|(_, x)| **x == root)
-                    .map(|(v, _)| v.abs())
+                    .enumerate()
+                    .filter(|(i, _)| keep(*i))
+                    .map(|(_, v)| v.abs())
                     .fold(0.0, f64::max)
             })
             .collect()
     };
-    let (joint, root) = (per_frame(false), per_frame(true));
+    let root = |i: usize| r.root_rows.get(i).copied().unwrap_or(false);
+    let translation = |i: usize| r.row_translational.get(i).copied().unwrap_or(false);
+    let joint = per_frame(&|i| !root(i));
+    let force = per_frame(&|i| root(i) && translation(i));
+    let moment = per_frame(&|i| root(i) && !translation(i));
+    let root = per_frame(&root);
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     let weight = reference.model.total_mass() * 9.81;
     Diagnostics {
         model: model.to_owned(),
         pipeline: pipeline.to_owned(),
         bin: bin.to_owned(),
+        kind: "walked",
+        trial: None,
+        route: None,
         frames: r.activations.len(),
         speed_m_per_s: reference.speed,
         stride_time_s: reference.stride_time,
         site_rmse_m: crate::retarget::mean(&reference.site_rmse),
         reserve_rms: rms(&joint),
-        reserve_max: joint.iter().copied().fold(0.0, f64::max),
+        reserve_max: max(&joint),
         root_residual_rms: rms(&root),
+        residual_force_rms_n: rms(&force),
+        residual_force_max_n: max(&force),
+        residual_moment_rms_nm: rms(&moment),
+        residual_moment_max_nm: max(&moment),
         mean_vertical_grf_bw: r.vertical_grf.iter().sum::<f64>() / n / weight,
         qp_failures: r.failures.len(),
         equilibrium_fallbacks: r.equilibrium_fallbacks,

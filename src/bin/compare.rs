@@ -32,8 +32,9 @@ struct RunArgs {
     /// Models, comma-separated.
     #[arg(long, default_value = "mm240-2d,mm240-3d", value_delimiter = ',')]
     models: Vec<String>,
-    /// Pipelines, comma-separated.
-    #[arg(long, default_value = "rigid,elastic", value_delimiter = ',')]
+    /// Pipelines, comma-separated: rigid, elastic, opensim-so (OpenSim's static optimization).
+    /// Default: rigid,elastic; with recorded trials also opensim-so.
+    #[arg(long, value_delimiter = ',')]
     pipelines: Vec<String>,
     /// inverse (kinematic replay) or track (forward simulation).
     #[arg(long, default_value = "inverse")]
@@ -151,10 +152,10 @@ fn benchmark(a: RunArgs) -> Result<()> {
     let pipelines = a
         .pipelines
         .iter()
-        .map(|p| match p.as_str() {
-            "rigid" => Ok(Pipeline::Rigid),
-            "elastic" => Ok(Pipeline::Elastic),
-            other => bail!("--pipelines: unknown pipeline `{other}` (rigid, elastic)"),
+        .map(|p| {
+            Pipeline::parse(p).with_context(|| {
+                format!("--pipelines: unknown pipeline `{p}` (rigid, elastic, opensim-so)")
+            })
         })
         .collect::<Result<Vec<_>>>()?;
     if a.cycles < 2 {
@@ -229,20 +230,25 @@ fn benchmark(a: RunArgs) -> Result<()> {
     if let Some(done) = current.lock().unwrap_or_else(|e| e.into_inner()).take() {
         done.finish();
     }
+    for n in &outcome.notes {
+        eprintln!("note: {n}");
+    }
     print!("{}", score::render::markdown(&outcome.table));
-    for w in &outcome.table.warnings {
+    for w in outcome.table.warnings.iter().chain(&outcome.warnings) {
         eprintln!("warning: {w}");
     }
     eprintln!("\nsolver diagnostics (RMS over frames; reserves on joints, residuals on the root):");
     for d in &outcome.diagnostics {
+        let what = d.trial.as_deref().unwrap_or(&d.bin);
         eprintln!(
-            "  {:9} {:7} {:9} reserve {:7.3} N m (max {:7.2}), root {:7.1}, GRF {:.2} BW, QP failures {}, {:.2} ms/frame",
+            "  {:9} {:10} {:9} reserve {:7.3} N m (max {:7.2}), root {:6.1} N {:6.1} N m, GRF {:.2} BW, QP failures {}, {:.2} ms/frame",
             d.model,
             d.pipeline,
-            d.bin,
+            what,
             d.reserve_rms,
             d.reserve_max,
-            d.root_residual_rms,
+            d.residual_force_rms_n,
+            d.residual_moment_rms_nm,
             d.mean_vertical_grf_bw,
             d.qp_failures,
             d.solve_ms_per_frame
@@ -294,8 +300,18 @@ fn benchmark(a: RunArgs) -> Result<()> {
         eprintln!("  {stage:22} {s:6.1} s");
     }
     eprintln!("wrote:");
-    for f in &outcome.files {
+    let trials = options.out.join("trials");
+    let (per_trial, main): (Vec<&PathBuf>, Vec<&PathBuf>) =
+        outcome.files.iter().partition(|f| f.starts_with(&trials));
+    for f in main {
         eprintln!("  {}", f.display());
+    }
+    if !per_trial.is_empty() {
+        eprintln!(
+            "  {}/: {} per-frame activation and force .sto files (OpenSim's StaticOptimization layout)",
+            trials.display(),
+            per_trial.len()
+        );
     }
     Ok(())
 }

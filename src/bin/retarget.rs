@@ -21,9 +21,13 @@ struct Cli {
     #[arg(long, required = true)]
     motion: Vec<String>,
     /// For .mot motion: coordinate map TOML ([coordinates] name = { from, sign }); default: the
-    /// gait2392 family's (knee sign, lumbar_extension).
+    /// built-in map (OpenSim's lumbar joint onto MyoTorso's; a knee's sign from the data).
     #[arg(long)]
     coordinates: Option<PathBuf>,
+    /// For .mot motion: the .osim the IK was solved on; its knee range decides the knee's sign
+    /// (without it, the sign under which the values fit the source model's range).
+    #[arg(long)]
+    osim: Option<PathBuf>,
     /// For .mot motion: skip columns the source model has no coordinate for.
     #[arg(long)]
     ignore_missing: bool,
@@ -106,6 +110,7 @@ fn run(args: Cli) -> Result<()> {
         weights: &weights,
         coordinates: args.coordinates.as_deref(),
         ignore_missing: args.ignore_missing,
+        osim: args.osim.as_deref(),
         markers: args.markers.as_deref(),
         cycles: args.cycles,
         frames: args.frames,
@@ -153,6 +158,9 @@ fn run(args: Cli) -> Result<()> {
         }
         .context("serialising the analysis")?;
         musclebench::io::write_atomic(p, json.as_bytes(), args.force)?;
+    }
+    for warning in analyses.iter().flat_map(Analysis::limit_warnings) {
+        eprintln!("warning: {warning}");
     }
     for (motion, analysis) in clips.labels().iter().zip(&analyses) {
         let timing = if analysis.speed_m_per_s == 0.0 {

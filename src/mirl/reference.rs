@@ -103,6 +103,8 @@ pub fn read_npz(path: &Path, model: &Model, clip: usize) -> Result<Reference, Mi
         fit_site_rmse: f64::NAN,
         ground_error: (f64::NAN, f64::NAN),
         fit_seconds_per_frame: f64::NAN,
+        start: 0.0,
+        lab: None,
     })
 }
 

@@ -294,9 +294,12 @@ pub fn policy_result(
             .map(|&m| idx.actuators[m].name.clone())
             .collect(),
         excitations: t.excitations,
+        forces: Vec::new(),
         rows: Vec::new(),
         root_rows: Vec::new(),
+        row_translational: Vec::new(),
         residuals: vec![Vec::new(); frames],
+        demand: Vec::new(),
         vertical_grf: t.vertical_grf,
         failures: Vec::new(),
         equilibrium_fallbacks: 0,

@@ -18,7 +18,9 @@ use std::path::{Path, PathBuf};
 /// Errors of a scoring run.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("unknown data set `{0}` (built in: schwartz2008, falisse2019; or a data-set .toml)")]
+    #[error(
+        "unknown data set `{0}` (built in: schwartz2008, falisse2019, perry-burnfield; or a data-set .toml)"
+    )]
     Dataset(String),
     #[error(transparent)]
     User(#[from] crate::emg::dataset::DatasetError),
@@ -70,6 +72,9 @@ pub fn score_files(
         "falisse2019" => {
             vec![crate::io::falisse2019::read(&crate::io::falisse2019::default_path())?.bin]
         }
+        "perry-burnfield" => vec![crate::io::perry_burnfield::read(
+            &crate::io::perry_burnfield::default_path(),
+        )?],
         toml if toml.ends_with(".toml") => {
             let d = crate::emg::dataset::load(Path::new(toml))?;
             user_map = d.map;
@@ -126,20 +131,23 @@ pub fn write_report(
     map: &map::ChannelMap,
     out: &Path,
     force: bool,
-    mut extra: Vec<(&'static str, Vec<u8>)>,
+    mut extra: Vec<(String, Vec<u8>)>,
 ) -> Result<(table::ScoreTable, Vec<PathBuf>), RunError> {
     let t = table::score(human, models, map)?;
     let kin = figures::svg(human, models, map, table::Kind::Joint);
     let act = figures::svg(human, models, map, table::Kind::Muscle);
     let html = figures::report_html(&t, &render::html(&t), &kin, &act);
     let (kin_png, act_png) = (figures::png(&kin, 2.0)?, figures::png(&act, 2.0)?);
-    extra.extend([
-        ("kinematics.svg", kin.into_bytes()),
-        ("activations.svg", act.into_bytes()),
-        ("kinematics.png", kin_png),
-        ("activations.png", act_png),
-        ("report.html", html.into_bytes()),
-    ]);
+    extra.extend(
+        [
+            ("kinematics.svg", kin.into_bytes()),
+            ("activations.svg", act.into_bytes()),
+            ("kinematics.png", kin_png),
+            ("activations.png", act_png),
+            ("report.html", html.into_bytes()),
+        ]
+        .map(|(name, bytes)| (name.to_owned(), bytes)),
+    );
     let files = render::write_outputs(out, &t, extra, force)?;
     Ok((t, files))
 }

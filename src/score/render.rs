@@ -250,13 +250,14 @@ pub fn csv(t: &ScoreTable) -> String {
     out
 }
 
-/// Writes results.json, results.csv, table.md, table.tex and the `extra` files into `dir` as one
+/// Writes results.json, results.csv, table.md, table.tex and the `extra` files (relative paths,
+/// subfolders made as needed) into `dir` as one
 /// unit: everything goes to a temporary sibling folder that replaces `dir` only when complete.
 /// An existing `dir` is replaced only with `force`. Returns the files written.
 pub fn write_outputs(
     dir: &Path,
     t: &ScoreTable,
-    extra: Vec<(&'static str, Vec<u8>)>,
+    extra: Vec<(String, Vec<u8>)>,
     force: bool,
 ) -> Result<Vec<PathBuf>, IoError> {
     let io = |path: &Path| {
@@ -273,21 +274,25 @@ pub fn write_outputs(
     let tmp = dir.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
-    let mut files: Vec<(&str, Vec<u8>)> = vec![
+    let mut files: Vec<(String, Vec<u8>)> = vec![
         (
-            "results.json",
+            "results.json".into(),
             serde_json::to_string_pretty(t)
                 .expect("serialisable")
                 .into_bytes(),
         ),
-        ("results.csv", csv(t).into_bytes()),
-        ("table.md", markdown(t).into_bytes()),
-        ("table.tex", latex(t).into_bytes()),
+        ("results.csv".into(), csv(t).into_bytes()),
+        ("table.md".into(), markdown(t).into_bytes()),
+        ("table.tex".into(), latex(t).into_bytes()),
     ];
     files.extend(extra);
     let result = (|| {
         for (f, text) in &files {
-            write_atomic(&tmp.join(f), text, false)?;
+            let path = tmp.join(f);
+            if let Some(parent) = path.parent() {
+                std::fs::create_dir_all(parent).map_err(io(parent))?;
+            }
+            write_atomic(&path, text, false)?;
         }
         if dir.exists() {
             std::fs::remove_dir_all(dir).map_err(io(dir))?;

@@ -1,47 +1,42 @@
 //! One frame's muscle-redundancy problem, shared by `inverse` (at the reference's state) and
 //! `track` (at the simulated state, with feedback accelerations): inverse dynamics without
-//! constraint forces, projected on the independent coordinates, and the convex QP over
-//! activations and the feet's ground reaction (see the module doc of `solve`).
+//! constraint forces, minus measured external loads where the trial has them, projected on the
+//! independent coordinates, and the convex QP over activations (and, without measured loads or
+//! a simulated ground, the feet's ground reaction); see the module doc of `solve`.
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::SolveError;
-use super::inverse::{ElasticMuscles, InverseOptions, Pipeline};
+use super::fiber::{Fibers, Tangent, elastic_line};
+use super::loads::MeasuredLoads;
+use super::problem::{ElasticMuscles, InverseOptions, Pipeline, reachable};
 use super::qp::BoxQp;
 use crate::muscle::millard::Millard;
 use crate::muscle::mujoco::RigidMuscle;
 use crate::retarget::ground::Feet;
-use crate::sim::{Data, Model};
+use crate::sim::{Data, GeomShape, JointKind, Model};
 
-/// Where an elastic muscle's fiber state is when a frame is solved.
-#[derive(Clone, Copy)]
-pub(crate) enum Fibers<'s> {
-    /// No state yet: each muscle at equilibrium with the activation tried.
-    Equilibrium,
-    /// At the previous frame, whose MTU lengths and speeds are given (kinematic replay: the
-    /// tension at this frame follows from the activation held over the frame before).
-    Previous(&'s [Fiber], &'s [(f64, f64)]),
-    /// At this frame (tracking: the tension one frame ahead, along the path extrapolated with
-    /// this frame's speeds, follows from the activation held over the coming frame).
-    Now(&'s [f64]),
-}
-
-/// An elastic muscle's fiber state between frames, with the step its integrator proposed
-/// last, the first trial step of the next frame's integrations (a stiff fiber then does not
-/// relearn its small step by rejections every frame).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Fiber {
-    pub length: f64,
-    pub step: f64,
+/// One frame to solve: the state, the accelerations asked for, and its time (measured loads
+/// are read at it).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FrameInput<'s> {
+    pub q: &'s [f64],
+    pub v: &'s [f64],
+    pub acc: &'s [f64],
+    pub time: f64,
 }
 
 /// A frame's solution.
 pub(crate) struct FrameSolution {
     /// Activations (muscles, model order).
     pub activations: Vec<f64>,
+    /// Each muscle's tension (N) at its activation.
+    pub forces: Vec<f64>,
     /// T' tau minus what muscles and ground supply, per independent row.
     pub residual: Vec<f64>,
+    /// T' tau: inverse dynamics on the independent rows, less any measured loads.
+    pub demand: Vec<f64>,
     pub vertical_grf: f64,
     pub converged: bool,
     /// Largest reserve on a joint (non-root) row.
@@ -50,6 +45,18 @@ pub(crate) struct FrameSolution {
     pub lengths: Vec<(f64, f64)>,
     /// Per muscle, the last pass's tangent point (elastic, with a fiber state).
     pub tangents: Vec<Option<Tangent>>,
+}
+
+/// A muscle's tension as a line in its activation: offset + slope a.
+/// The demand on the independent rows (T' tau), the coupling map T, the measured vertical load.
+type Demand = (DVector<f64>, DMatrix<f64>, Option<f64>);
+
+#[derive(Debug, Clone, Copy)]
+struct Line {
+    slope: f64,
+    offset: f64,
+    fallbacks: usize,
+    tangent: Option<Tangent>,
 }
 
 /// What every frame shares: muscles, their activation dynamics and rigid twins, rows, feet.
@@ -65,11 +72,16 @@ pub(crate) struct Redundancy<'a> {
     pub tau: Vec<[f64; 2]>,
     /// Rigid-tendon twins of the elastic muscles, for equilibria that have no solution.
     pub stiff: Vec<Millard>,
-    /// Independent DoFs, their row names, and which belong to the root.
+    /// Independent DoFs that have a balance row, their row names, and which belong to the root
+    /// (every independent DoF but the held ones, [`Redundancy::hold`]).
     pub independent: Vec<usize>,
+    /// Columns of the coupling map T (over all independent DoFs) that the rows keep.
+    kept: Vec<usize>,
     pub rows: Vec<String>,
     pub root_rows: Vec<bool>,
-    feet: Vec<(usize, crate::sim::GeomShape)>,
+    /// Whether each row is a translation (a force row) or a rotation (a moment row).
+    pub translational: Vec<bool>,
+    feet: Vec<(usize, GeomShape)>,
     geom_body: Vec<usize>,
     pub weight: f64,
     pub dt: f64,
@@ -90,12 +102,17 @@ pub(crate) struct Redundancy<'a> {
     /// MuJoCo's soft contact gives the reaction that the accelerations imply, so a root that
     /// followed the reference exactly would have its residual fight the contact.
     pub root: Option<(Vec<usize>, f64)>,
+    /// Measured ground reactions (a recorded trial's force plates): subtracted from inverse
+    /// dynamics; the QP then has no contact forces of its own.
+    pub loads: Option<&'a MeasuredLoads>,
     /// Elastic equilibria evaluated with a rigid tendon because they had no solution.
     pub fallbacks: usize,
 }
 
-/// Row names of the independent DoFs.
-fn row_names(model: &Model, independent: &[usize]) -> (Vec<String>, Vec<bool>) {
+/// Per independent DoF: its row name (a free joint's components `_tx` .. `_rz`, world-frame
+/// translations then body-frame rotations, as MuJoCo orders them), whether it belongs to the
+/// root, and whether it is a translation (its generalised force a force, not a moment).
+fn row_names(model: &Model, independent: &[usize]) -> Vec<(String, bool, bool)> {
     let joints = &model.index().joints;
     independent
         .iter()
@@ -104,176 +121,58 @@ fn row_names(model: &Model, independent: &[usize]) -> (Vec<String>, Vec<bool>) {
                 .iter()
                 .find(|j| j.dof_adr <= dof && dof < j.dof_adr + j.kind.nv())
                 .expect("dof of a joint");
-            let name = if j.kind.nv() > 1 {
-                format!("{}[{}]", j.name, dof - j.dof_adr)
-            } else {
-                j.name.clone()
+            let k = dof - j.dof_adr;
+            let (name, translation) = match j.kind {
+                JointKind::Free => {
+                    let c = ["tx", "ty", "tz", "rx", "ry", "rz"][k];
+                    (format!("{}_{c}", j.name), k < 3)
+                }
+                JointKind::Ball => (format!("{}_{}", j.name, ["rx", "ry", "rz"][k]), false),
+                JointKind::Slide => (j.name.clone(), true),
+                JointKind::Hinge => (j.name.clone(), false),
             };
             let root = model.body_frame(j.body).parent == 0;
-            (name, root)
+            (name, root, translation)
         })
-        .unzip()
+        .collect()
 }
 
-/// Activation bounds one frame `dt` after `a`, under first-order activation dynamics
-/// (tau_act (0.5 + 1.5 a) rising, tau_deact / (0.5 + 1.5 a) falling; MuJoCo's and OpenSim's
-/// Millard form), forward Euler.
-pub(crate) fn reachable(a: f64, dt: f64, tau: [f64; 2]) -> (f64, f64) {
-    let s = 0.5 + 1.5 * a;
-    let up = a + dt * (1.0 - a) / (tau[0] * s);
-    let down = a - dt * a * s / tau[1];
-    (down.max(0.0), up.min(1.0))
-}
-
-/// The excitation that moves activation from `a` to `next` in `dt`.
-pub(crate) fn excitation(a: f64, next: f64, dt: f64, tau: [f64; 2]) -> f64 {
-    let s = 0.5 + 1.5 * a;
-    let rate = (next - a) / dt;
-    let u = if rate >= 0.0 {
-        a + rate * tau[0] * s
-    } else {
-        a + rate * tau[1] / s
+/// The joint DoFs (not the root's) whose coordinate does not move over `qpos`: the motion does
+/// not determine them (an IK of a model without the joint, or with it locked), so no balance of
+/// theirs can be asked of the muscles.
+pub(crate) fn held_dofs(model: &Model, qpos: &[Vec<f64>]) -> Vec<usize> {
+    let Some(first) = qpos.first() else {
+        return Vec::new();
     };
-    u.clamp(0.0, 1.0)
-}
-
-/// Tension of an elastic muscle at equilibrium with activation `a` (at least the model's
-/// minimum activation). Where the equilibrium has no solution (a fiber pushed past its
-/// operating range), the same muscle with a rigid tendon stands in, and `fallbacks` counts it.
-fn elastic_tension(
-    m: &Millard,
-    rigid: &Millard,
-    a: f64,
-    l: f64,
-    v: f64,
-    fallbacks: &mut usize,
-) -> Result<f64, SolveError> {
-    let a = a.clamp(m.min_activation, 1.0);
-    match m.equilibrium(a, l, v) {
-        Ok(e) => Ok(e.tendon_force),
-        Err(_) => {
-            *fallbacks += 1;
-            Ok(rigid.equilibrium(a, l, v)?.tendon_force)
-        }
-    }
-}
-
-/// Fiber length at equilibrium with activation `a` (the rigid twin where there is none).
-pub(crate) fn equilibrium_fiber(
-    m: &Millard,
-    rigid: &Millard,
-    a: f64,
-    (l, v): (f64, f64),
-) -> Result<f64, SolveError> {
-    let act = a.max(m.min_activation);
-    Ok(m.equilibrium(act, l, v)
-        .or_else(|_| rigid.equilibrium(act, l, v))?
-        .fiber_length)
-}
-
-/// Advances one elastic muscle over a frame with activation held at `a` (excitation equal to
-/// activation, so activation dynamics are at rest), integrating the fiber state with the muscle
-/// module's error-controlled integrator along the path between the two frames. Returns the new
-/// fiber state and the tendon force there.
-pub(crate) fn step_fiber(
-    m: &Millard,
-    fiber: Fiber,
-    from: (f64, f64),
-    to: (f64, f64),
-    dt: f64,
-    a: f64,
-) -> Result<(Fiber, f64), SolveError> {
-    use crate::muscle::millard::{MuscleState, Tolerance, drive::Sampled};
-    let drive = Sampled {
-        t0: 0.0,
-        dt,
-        mtu_length: vec![from.0, to.0],
-        mtu_speed: vec![from.1, to.1],
-        excitation: vec![a, a],
-    };
-    let mut st = MuscleState::new(0.0, a, fiber.length);
-    st.step = fiber.step.min(dt);
-    m.integrate_to(&mut st, dt, &drive, &Tolerance::default())?;
-    // The integrator's last step may end past the frame; its continuous extension gives the
-    // state at the frame itself. (With the state past the frame and the path at the frame, a
-    // stiff tendon's force was off by percent of Fiso, and finite-difference slopes were noise.)
-    let length = st.at(dt)[1];
-    let out = m.outputs(a, length, to.0, to.1)?;
-    Ok((
-        Fiber {
-            length,
-            step: st.step,
-        },
-        out.tendon_force,
-    ))
-}
-
-/// Where an elastic muscle's line was taken: the activation, the fiber state reached with it
-/// held over the frame, and that state's sensitivity to the activation (dl/da).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Tangent {
-    pub activation: f64,
-    pub fiber: Fiber,
-    pub sensitivity: f64,
-}
-
-impl Tangent {
-    /// The fiber state for activation `a` held over the frame, to first order, if `a` is
-    /// within `reach` of the linearisation point.
-    pub fn advance(&self, a: f64, reach: f64) -> Option<Fiber> {
-        ((a - self.activation).abs() <= reach).then_some(Fiber {
-            length: self.fiber.length + self.sensitivity * (a - self.activation),
-            step: self.fiber.step,
+    model
+        .index()
+        .joints
+        .iter()
+        .filter(|j| j.kind.nq() == 1 && model.body_frame(j.body).parent != 0)
+        .filter(|j| {
+            qpos.iter()
+                .all(|q| (q[j.qpos_adr] - first[j.qpos_adr]).abs() <= 1e-9)
         })
-    }
+        .map(|j| j.dof_adr)
+        .collect()
 }
 
-/// The line (slope, offset) of muscle `m`'s tendon force in the activation around `around`,
-/// how many of its equilibria fell back to a rigid tendon, and, with a fiber state, the
-/// tangent's point. With a fiber state, one integration over the frame at the activation
-/// gives the force, and the fiber's sensitivity to the activation there gives the slope
-/// ([`Millard::held_activation_slope`]): the tangent, exact to first order and free of the
-/// integrator's error that a finite difference would divide by its width. At equilibrium
-/// (the first frame), the secant through a0 +- 0.02.
-fn elastic_line(
-    mm: &Millard,
-    stiff: &Millard,
-    fibers: Fibers<'_>,
-    m: usize,
-    lengths: &[(f64, f64)],
-    around: f64,
-    dt: f64,
-) -> Result<(f64, f64, usize, Option<Tangent>), SolveError> {
-    let (l, vel) = lengths[m];
-    let a0 = around.clamp(mm.min_activation, 1.0);
-    let (fiber, from, to) = match fibers {
-        Fibers::Previous(st, before) => (st[m], before[m], lengths[m]),
-        Fibers::Now(st) => {
-            let fiber = Fiber {
-                length: st[m],
-                step: dt,
-            };
-            (fiber, lengths[m], (l + vel * dt, vel))
-        }
-        Fibers::Equilibrium => {
-            let h = 0.02;
-            let (lo, hi) = ((a0 - h).max(mm.min_activation), (a0 + h).min(1.0));
-            let mut fallbacks = 0;
-            let tl = elastic_tension(mm, stiff, lo, l, vel, &mut fallbacks)?;
-            let th = elastic_tension(mm, stiff, hi, l, vel, &mut fallbacks)?;
-            let slope = ((th - tl) / (hi - lo)).max(0.0);
-            return Ok((slope, tl - slope * lo, fallbacks, None));
-        }
-    };
-    let (end, t0) = step_fiber(mm, fiber, from, to, dt, a0)?;
-    let (slope, sensitivity) = mm.held_activation_slope(a0, end.length, to.0, to.1, dt)?;
-    let slope = slope.max(0.0);
-    let tangent = Tangent {
-        activation: a0,
-        fiber: end,
-        sensitivity,
-    };
-    Ok((slope, t0 - slope * a0, 0, Some(tangent)))
+/// The foot geoms that may touch the ground, and their bodies.
+fn foot_geoms(model: &Model) -> (Vec<(usize, GeomShape)>, Vec<usize>) {
+    let index = model.index();
+    let feet = Feet::of(model);
+    let feet: Vec<_> = feet.right.iter().chain(&feet.left).cloned().collect();
+    let bodies = feet
+        .iter()
+        .map(|(g, _)| {
+            ["calcn_r", "toes_r", "calcn_l", "toes_l"]
+                .iter()
+                .filter_map(|b| index.body(b))
+                .find(|&b| model.body_geoms(b).iter().any(|(x, _)| x == g))
+                .expect("foot body")
+        })
+        .collect();
+    (feet, bodies)
 }
 
 impl<'a> Redundancy<'a> {
@@ -290,39 +189,26 @@ impl<'a> Redundancy<'a> {
             .iter()
             .map(|&a| index.actuators[a].name.clone())
             .collect();
-        let rigid: Vec<RigidMuscle> = muscles
+        let params: Vec<_> = muscles
             .iter()
-            .map(|&a| RigidMuscle::new(model.muscle_params(a).expect("muscle")))
+            .map(|&a| model.muscle_params(a).expect("muscle"))
             .collect();
-        let tau: Vec<[f64; 2]> = muscles
-            .iter()
-            .map(|&a| {
-                let p = model.muscle_params(a).expect("muscle");
-                [p.dynprm[0], p.dynprm[1]]
-            })
-            .collect();
-        if pipeline == Pipeline::Elastic && elastic.is_none_or(|e| e.0.len() != muscles.len()) {
+        let rigid = params.iter().map(|p| RigidMuscle::new(*p)).collect();
+        let tau = params.iter().map(|p| [p.dynprm[0], p.dynprm[1]]).collect();
+        if pipeline.needs_millard() && elastic.is_none_or(|e| e.0.len() != muscles.len()) {
             return Err(SolveError::Invalid(format!(
-                "{}: the elastic pipeline needs one Millard muscle per model muscle ({})",
+                "{}: the {} pipeline needs one Millard muscle per model muscle ({})",
                 model.label(),
+                pipeline.name(),
                 muscles.len()
             )));
         }
         let (independent, _) = model.coupling_map(model.qpos0());
-        let (rows, root_rows) = row_names(model, &independent);
-        let feet = Feet::of(model);
-        let feet: Vec<_> = feet.right.iter().chain(&feet.left).cloned().collect();
-        let geom_body: Vec<usize> = feet
-            .iter()
-            .map(|(g, _)| {
-                // The foot bodies in Feet order.
-                ["calcn_r", "toes_r", "calcn_l", "toes_l"]
-                    .iter()
-                    .filter_map(|b| index.body(b))
-                    .find(|&b| model.body_geoms(b).iter().any(|(x, _)| x == g))
-                    .expect("foot body")
-            })
-            .collect();
+        let named = row_names(model, &independent);
+        let rows = named.iter().map(|r| r.0.clone()).collect();
+        let root_rows = named.iter().map(|r| r.1).collect();
+        let translational = named.iter().map(|r| r.2).collect();
+        let (feet, geom_body) = foot_geoms(model);
         let stiff: Vec<Millard> = match elastic {
             Some(e) if pipeline == Pipeline::Elastic => {
                 e.0.iter()
@@ -346,9 +232,11 @@ impl<'a> Redundancy<'a> {
             rigid,
             tau,
             stiff,
+            kept: (0..independent.len()).collect(),
             independent,
             rows,
             root_rows,
+            translational,
             feet,
             geom_body,
             weight: model.total_mass() * 9.81,
@@ -360,61 +248,237 @@ impl<'a> Redundancy<'a> {
             warm_mu: None,
             simulated_ground: false,
             root: None,
+            loads: None,
             fallbacks: 0,
         })
     }
 
-    /// Solves the frame at (`q`, `v`) for the accelerations `acc`; `prev` holds the
-    /// activations one frame before (None on the first frame: no activation-dynamics bounds,
-    /// no smoothness term).
+    /// Holds the joint DoFs `dofs` (never the root's): they get no balance row, their load carried
+    /// by the joint, as OpenSim leaves a locked coordinate out of StaticOptimization's
+    /// constraints. For coordinates the motion does not determine ([`held_dofs`]).
+    pub fn hold(&mut self, dofs: &[usize]) {
+        let keep: Vec<usize> = (0..self.independent.len())
+            .filter(|&i| self.root_rows[i] || !dofs.contains(&self.independent[i]))
+            .collect();
+        self.rows = keep.iter().map(|&i| self.rows[i].clone()).collect();
+        self.root_rows = keep.iter().map(|&i| self.root_rows[i]).collect();
+        self.translational = keep.iter().map(|&i| self.translational[i]).collect();
+        self.kept = keep.iter().map(|&i| self.kept[i]).collect();
+        self.independent = keep.iter().map(|&i| self.independent[i]).collect();
+        self.warm = None;
+        self.warm_mu = None;
+    }
+
+    /// `mj_inverse` at the simulated state, the root's accelerations first traded against its
+    /// residual ([`Redundancy::root`]); into `tau_full`.
+    fn simulated_inverse(&mut self, d: &mut Data, f: &FrameInput<'_>) -> Result<(), SolveError> {
+        let tau = d.inverse(f.q, f.v, f.acc)?;
+        self.tau_full.copy_from_slice(tau);
+        let Some((dofs, price)) = &self.root else {
+            return Ok(());
+        };
+        // The root's forces are affine in its accelerations while the contacts keep their
+        // state: the Jacobian by unit steps, then the regularised least squares.
+        let r = dofs.len();
+        let mut a = f.acc.to_vec();
+        let f0: Vec<f64> = dofs.iter().map(|&i| self.tau_full[i]).collect();
+        let mut jac = DMatrix::zeros(r, r);
+        for (c, &i) in dofs.iter().enumerate() {
+            a[i] += 1.0;
+            let tau = d.inverse(f.q, f.v, &a)?;
+            for (row, &k) in dofs.iter().enumerate() {
+                jac[(row, c)] = tau[k] - f0[row];
+            }
+            a[i] -= 1.0;
+        }
+        let lhs = jac.transpose() * &jac + DMatrix::identity(r, r) * (price * price);
+        let rhs = -(jac.transpose() * DVector::from_column_slice(&f0));
+        if let Some(step) = lhs.cholesky().map(|c| c.solve(&rhs)) {
+            for (c, &i) in dofs.iter().enumerate() {
+                a[i] += step[c];
+            }
+        }
+        let tau = d.inverse(f.q, f.v, &a)?;
+        self.tau_full.copy_from_slice(tau);
+        Ok(())
+    }
+
+    /// The generalised forces the muscles and the QP's ground reaction must supply, on the
+    /// independent rows (T' tau), the coupling map T, and the measured vertical load (N).
+    fn demand(&mut self, d: &mut Data, f: &FrameInput<'_>) -> Result<Demand, SolveError> {
+        if self.simulated_ground {
+            self.simulated_inverse(d, f)?;
+        } else {
+            d.inverse_unconstrained(f.q, f.v, f.acc, &mut self.tau_full)?;
+        }
+        let vertical = match self.loads {
+            Some(loads) => {
+                // What the plates apply need not be supplied: tau - J' F_ext.
+                let mut external = vec![0.0; self.model.nv()];
+                let total = loads.add_generalised(d, f.time, &mut external)?;
+                for (t, e) in self.tau_full.iter_mut().zip(&external) {
+                    *t -= e;
+                }
+                Some(total[2])
+            }
+            None => None,
+        };
+        let (all, t) = self.model.coupling_map(f.q);
+        let t = if self.kept.len() == all.len() {
+            t
+        } else {
+            t.select_columns(&self.kept)
+        };
+        let rhs = t.transpose() * DVector::from_column_slice(&self.tau_full);
+        Ok((rhs, t, vertical))
+    }
+
+    /// Lowest points of the foot geoms near the ground, as (body, world point): where the QP
+    /// may place ground reaction (none with measured loads or a simulated ground).
+    fn contacts(&self, d: &Data) -> Vec<(usize, [f64; 3])> {
+        if self.simulated_ground || self.loads.is_some() {
+            return Vec::new();
+        }
+        self.feet
+            .iter()
+            .zip(&self.geom_body)
+            .filter_map(|((g, shape), &b)| {
+                let low = crate::retarget::ground::lowest_point(d, *g, shape);
+                (low < self.options.contact_height).then(|| {
+                    let (pos, _) = d.geom_pose(*g);
+                    (b, [pos[0], pos[1], low])
+                })
+            })
+            .collect()
+    }
+
+    /// Box bounds of the QP's variables: activations (within what activation dynamics reach
+    /// from `prev` for the rigid and elastic pipelines; the muscle's [minimum activation, 1]
+    /// for `opensim-so`), then the contacts' forces (free tangents, normal >= 0).
+    fn bounds(&self, prev: Option<&[f64]>, nc: usize) -> (DVector<f64>, DVector<f64>) {
+        let nm = self.muscles.len();
+        let n = nm + 3 * nc;
+        let mut lower = DVector::zeros(n);
+        let mut upper = DVector::from_element(n, f64::INFINITY);
+        for m in 0..nm {
+            let (mut lo, mut hi) = match (self.pipeline, prev) {
+                (Pipeline::OpenSimSo, _) | (_, None) => (0.0, 1.0),
+                (_, Some(p)) => reachable(p[m], self.dt, self.tau[m]),
+            };
+            if let (true, Some(e)) = (self.pipeline.needs_millard(), self.elastic) {
+                // The Millard model's activation never goes below its minimum.
+                lo = lo.max(e.0[m].min_activation);
+                hi = hi.max(lo);
+            }
+            lower[m] = lo;
+            upper[m] = hi;
+        }
+        for c in 0..nc {
+            lower[nm + 3 * c] = f64::NEG_INFINITY;
+            lower[nm + 3 * c + 1] = f64::NEG_INFINITY;
+        }
+        (lower, upper)
+    }
+
+    /// The QP's diagonal cost d and its centre xbar: sum a^2 + s sum (a - a_prev)^2 =
+    /// (1 + s) sum (a - s a_prev / (1 + s))^2 + const; contact forces lightly regularised.
+    fn costs(&self, prev: Option<&[f64]>, nc: usize) -> (DVector<f64>, DVector<f64>) {
+        let (nm, weight, o) = (self.muscles.len(), self.weight, self.options);
+        let smooth = match (self.pipeline, prev) {
+            (Pipeline::OpenSimSo, _) | (_, None) => 0.0,
+            _ => o.activation_smoothness,
+        };
+        let n = nm + 3 * nc;
+        let mut d = DVector::from_element(n, 1.0);
+        let mut xbar = DVector::zeros(n);
+        for m in 0..nm {
+            d[m] = 1.0 + smooth;
+            xbar[m] = prev.map_or(0.0, |p| smooth * p[m] / (1.0 + smooth));
+        }
+        for c in 0..nc {
+            d[nm + 3 * c] = o.tangential_force_weight * weight * weight;
+            d[nm + 3 * c + 1] = o.tangential_force_weight * weight * weight;
+            d[nm + 3 * c + 2] = o.normal_force_weight * weight * weight;
+        }
+        (d, xbar)
+    }
+
+    /// Each muscle's tension as a line in its activation, around `around`. The elastic lines
+    /// (one fiber integration a muscle) run in parallel, each muscle on its own, so the result
+    /// does not depend on the thread count.
+    fn lines(
+        &self,
+        lengths: &[(f64, f64)],
+        fibers: Fibers<'_>,
+        around: &[f64],
+    ) -> Result<Vec<Line>, SolveError> {
+        let nm = self.muscles.len();
+        let line = |slope: f64, offset: f64| Line {
+            slope,
+            offset,
+            fallbacks: 0,
+            tangent: None,
+        };
+        Ok(match (self.pipeline, self.elastic) {
+            (Pipeline::Rigid, _) => (0..nm)
+                .map(|m| {
+                    let (l, vel) = lengths[m];
+                    // MuJoCo's actuator force is negative when the muscle pulls.
+                    line(-self.rigid[m].gain(l, vel), -self.rigid[m].bias(l))
+                })
+                .collect(),
+            (Pipeline::OpenSimSo, Some(e)) => (0..nm)
+                .map(|m| {
+                    let (l, vel) = lengths[m];
+                    line(
+                        e.0[m].inextensible_active_force_along_tendon(1.0, l, vel),
+                        0.0,
+                    )
+                })
+                .collect(),
+            (_, e) => {
+                let ms = &e.expect("checked by Redundancy::new").0;
+                (0..nm)
+                    .into_par_iter()
+                    .map(|m| {
+                        elastic_line(
+                            &ms[m],
+                            &self.stiff[m],
+                            fibers,
+                            m,
+                            lengths,
+                            around[m],
+                            self.dt,
+                        )
+                        .map(|(slope, offset, fallbacks, tangent)| Line {
+                            slope,
+                            offset,
+                            fallbacks,
+                            tangent,
+                        })
+                    })
+                    .collect::<Result<_, _>>()?
+            }
+        })
+    }
+
+    /// Solves the frame `f`; `prev` holds the activations one frame before (None on the first
+    /// frame: no activation-dynamics bounds, no smoothness term).
     pub fn solve(
         &mut self,
         d: &mut Data,
-        (q, v, acc): (&[f64], &[f64], &[f64]),
+        f: FrameInput<'_>,
         prev: Option<&[f64]>,
         fibers: Fibers<'_>,
     ) -> Result<FrameSolution, SolveError> {
-        let (model, options, pipeline) = (self.model, self.options, self.pipeline);
+        let (model, nv, nm, weight) =
+            (self.model, self.model.nv(), self.muscles.len(), self.weight);
         let index = model.index();
-        let (nv, nm, dt, weight) = (model.nv(), self.muscles.len(), self.dt, self.weight);
         let k = self.independent.len();
-        if self.simulated_ground {
-            let tau = d.inverse(q, v, acc)?;
-            self.tau_full.copy_from_slice(tau);
-            if let Some((dofs, price)) = &self.root {
-                // The root's forces are affine in its accelerations while the contacts keep
-                // their state: the Jacobian by unit steps, then the regularised least squares.
-                let r = dofs.len();
-                let mut a = acc.to_vec();
-                let f0: Vec<f64> = dofs.iter().map(|&i| self.tau_full[i]).collect();
-                let mut jac = DMatrix::zeros(r, r);
-                for (c, &i) in dofs.iter().enumerate() {
-                    a[i] += 1.0;
-                    let tau = d.inverse(q, v, &a)?;
-                    for (row, &k) in dofs.iter().enumerate() {
-                        jac[(row, c)] = tau[k] - f0[row];
-                    }
-                    a[i] -= 1.0;
-                }
-                let lhs = jac.transpose() * &jac + DMatrix::identity(r, r) * (price * price);
-                let rhs = -(jac.transpose() * DVector::from_column_slice(&f0));
-                if let Some(step) = lhs.cholesky().map(|c| c.solve(&rhs)) {
-                    for (c, &i) in dofs.iter().enumerate() {
-                        a[i] += step[c];
-                    }
-                }
-                let tau = d.inverse(q, v, &a)?;
-                self.tau_full.copy_from_slice(tau);
-            }
-        } else {
-            d.inverse_unconstrained(q, v, acc, &mut self.tau_full)?;
-        }
-        let (_, t) = model.coupling_map(q);
-        let rhs = t.transpose() * DVector::from_column_slice(&self.tau_full);
+        let (rhs, t, measured_vertical) = self.demand(d, &f)?;
         // Generalised force per unit actuator force, per muscle, on the independent rows
         // (the length Jacobian's rows are actuators).
         d.length_jacobian_times(&t, &mut self.lq);
-        let lt = &self.lq;
         let lengths: Vec<(f64, f64)> = self
             .muscles
             .iter()
@@ -423,23 +487,9 @@ impl<'a> Redundancy<'a> {
                 (d.mtu_lengths()[o], d.mtu_velocities()[o])
             })
             .collect();
-        // Contact points: lowest points of foot geoms near the ground.
-        let mut contacts = Vec::new();
-        let feet = if self.simulated_ground {
-            &[][..]
-        } else {
-            &self.feet[..]
-        };
-        for ((g, shape), &b) in feet.iter().zip(&self.geom_body) {
-            let low = crate::retarget::ground::lowest_point(d, *g, shape);
-            if low < options.contact_height {
-                let (pos, _) = d.geom_pose(*g);
-                contacts.push((b, [pos[0], pos[1], low]));
-            }
-        }
-        let nc = 3 * contacts.len();
-        let n = nm + nc;
-        let mut bmat = DMatrix::zeros(k, n);
+        let contacts = self.contacts(d);
+        let nc = contacts.len();
+        let mut bmat = DMatrix::zeros(k, nm + 3 * nc);
         for (ci, (b, p)) in contacts.iter().enumerate() {
             d.point_jacobian(*b, *p, &mut self.jp);
             let j = DMatrix::from_row_slice(3, nv, &self.jp);
@@ -449,85 +499,32 @@ impl<'a> Redundancy<'a> {
                 bmat.set_column(nm + 3 * ci + axis, &cols.column(axis));
             }
         }
-        let a_prev: Vec<f64> = prev.map_or_else(|| vec![0.05; nm], <[f64]>::to_vec);
-        let mut lower = DVector::zeros(n);
-        let mut upper = DVector::from_element(n, f64::INFINITY);
-        for m in 0..nm {
-            let (mut lo, mut hi) = if prev.is_some() {
-                reachable(a_prev[m], dt, self.tau[m])
-            } else {
-                (0.0, 1.0)
-            };
-            if let (Pipeline::Elastic, Some(e)) = (pipeline, self.elastic) {
-                // The undamped Millard model needs a >= its minimum activation.
-                lo = lo.max(e.0[m].min_activation);
-                hi = hi.max(lo);
-            }
-            lower[m] = lo;
-            upper[m] = hi;
-        }
-        for ci in 0..contacts.len() {
-            lower[nm + 3 * ci] = f64::NEG_INFINITY;
-            lower[nm + 3 * ci + 1] = f64::NEG_INFINITY;
-        }
-        // sum a^2 + s sum (a - a_prev)^2 = (1 + s) sum (a - s a_prev / (1 + s))^2 + const.
-        let smooth = if prev.is_some() {
-            options.activation_smoothness
-        } else {
-            0.0
-        };
-        let mut dvec = DVector::from_element(n, 1.0);
-        let mut xbar = DVector::zeros(n);
-        for m in 0..nm {
-            dvec[m] = 1.0 + smooth;
-            xbar[m] = smooth * a_prev[m] / (1.0 + smooth);
-        }
-        for ci in 0..contacts.len() {
-            dvec[nm + 3 * ci] = options.tangential_force_weight * weight * weight;
-            dvec[nm + 3 * ci + 1] = options.tangential_force_weight * weight * weight;
-            dvec[nm + 3 * ci + 2] = options.normal_force_weight * weight * weight;
-        }
+        let (lower, upper) = self.bounds(prev, nc);
+        let (dvec, xbar) = self.costs(prev, nc);
         let w = DVector::from_iterator(
             k,
-            self.root_rows.iter().map(|&r| {
-                if r {
-                    options.residual_weight
-                } else {
-                    options.reserve_weight
-                }
-            }),
+            self.root_rows
+                .iter()
+                .map(|&r| self.options.row_weight(self.pipeline, r)),
         );
-        let passes = if pipeline == Pipeline::Elastic { 2 } else { 1 };
-        let mut around = a_prev.clone();
+        let passes = if self.pipeline == Pipeline::Elastic {
+            2
+        } else {
+            1
+        };
+        let mut around = prev.map_or_else(|| vec![0.05; nm], <[f64]>::to_vec);
         let mut solution = None;
-        let mut tangents = Vec::new();
+        let mut lines = Vec::new();
         for _ in 0..passes {
+            lines = self.lines(&lengths, fibers, &around)?;
             let mut cc = rhs.clone();
-            // Tension = offset + slope a (>= 0) per muscle; actuator force is its negative.
-            // The elastic lines (one fiber integration a muscle) run in parallel, each muscle
-            // on its own, so the result does not depend on the thread count.
-            let lines: Vec<(f64, f64, usize, Option<Tangent>)> = match pipeline {
-                Pipeline::Rigid => (0..nm)
-                    .map(|m| {
-                        let (l, vel) = lengths[m];
-                        (-self.rigid[m].gain(l, vel), -self.rigid[m].bias(l), 0, None)
-                    })
-                    .collect(),
-                Pipeline::Elastic => {
-                    let ms = &self.elastic.expect("checked").0;
-                    let (stiff, lengths, around) = (&self.stiff, &lengths, &around);
-                    (0..nm)
-                        .into_par_iter()
-                        .map(|m| elastic_line(&ms[m], &stiff[m], fibers, m, lengths, around[m], dt))
-                        .collect::<Result<_, _>>()?
-                }
-            };
-            for (m, &(slope, offset, fallbacks, _)) in lines.iter().enumerate() {
-                self.fallbacks += fallbacks;
+            for (m, l) in lines.iter().enumerate() {
+                self.fallbacks += l.fallbacks;
                 let a = self.muscles[m];
                 for j in 0..k {
-                    bmat[(j, m)] = -slope * lt[(a, j)];
-                    cc[j] += offset * lt[(a, j)];
+                    // Tension pulls along -L_q: actuator force is the tension's negative.
+                    bmat[(j, m)] = -l.slope * self.lq[(a, j)];
+                    cc[j] += l.offset * self.lq[(a, j)];
                 }
             }
             let qp = BoxQp {
@@ -543,17 +540,15 @@ impl<'a> Redundancy<'a> {
             if s.converged {
                 self.warm_mu = Some(mu);
             } else {
-                let warm_n: Option<Vec<bool>> =
-                    self.warm.as_ref().filter(|w| w.len() == n).cloned();
-                s = qp.solve(warm_n.as_deref());
+                let warm = self.warm.as_ref().filter(|w| w.len() == qp.lower.len());
+                s = qp.solve(warm.map(Vec::as_slice));
                 self.warm_mu = None;
             }
             around = s.x.rows(0, nm).iter().copied().collect();
             solution = Some(s);
-            tangents = lines.iter().map(|l| l.3).collect();
         }
         let s = solution.expect("one pass");
-        self.warm = Some((0..n).map(|i| s.x[i] <= lower[i]).collect());
+        self.warm = Some((0..lower.len()).map(|i| s.x[i] <= lower[i]).collect());
         let reserve = self
             .root_rows
             .iter()
@@ -561,17 +556,23 @@ impl<'a> Redundancy<'a> {
             .filter(|(r, _)| !**r)
             .map(|(_, x)| x.abs())
             .fold(0.0, f64::max);
+        let activations: Vec<f64> = s.x.rows(0, nm).iter().copied().collect();
+        let forces = lines
+            .iter()
+            .zip(&activations)
+            .map(|(l, a)| l.offset + l.slope * a)
+            .collect();
+        let qp_vertical = weight * (0..nc).map(|c| s.x[nm + 3 * c + 2]).sum::<f64>();
         Ok(FrameSolution {
-            activations: s.x.rows(0, nm).iter().copied().collect(),
+            activations,
+            forces,
             residual: s.residual.iter().copied().collect(),
-            vertical_grf: weight
-                * (0..contacts.len())
-                    .map(|ci| s.x[nm + 3 * ci + 2])
-                    .sum::<f64>(),
+            demand: rhs.iter().copied().collect(),
+            vertical_grf: measured_vertical.unwrap_or(qp_vertical),
             converged: s.converged,
             reserve,
             lengths,
-            tangents,
+            tangents: lines.iter().map(|l| l.tangent).collect(),
         })
     }
 }

@@ -1,95 +1,18 @@
-//! Kinematic replay: inverse dynamics and the muscle-redundancy QP frame by frame.
+//! Kinematic replay: inverse dynamics and the muscle-redundancy QP frame by frame, with the
+//! ground reaction solved for (walks) or measured (recorded trials' external loads).
 
 use rayon::prelude::*;
 
 use super::SolveError;
-use super::frame::{Fiber, Fibers, Redundancy, equilibrium_fiber, excitation, step_fiber};
-use crate::muscle::millard::Millard;
+use super::fiber::{Fiber, Fibers, equilibrium_fiber, step_fiber};
+use super::frame::{FrameInput, FrameSolution, Redundancy, held_dofs};
+use super::loads::MeasuredLoads;
+use super::problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, excitation};
 use crate::retarget::Reference;
 
-/// Which musculotendon model turns activation into force.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Pipeline {
-    /// MuJoCo's muscle (rigid tendon).
-    Rigid,
-    /// Millard 2012 with an elastic tendon.
-    Elastic,
-}
-
-impl Pipeline {
-    pub fn name(self) -> &'static str {
-        match self {
-            Pipeline::Rigid => "rigid",
-            Pipeline::Elastic => "elastic",
-        }
-    }
-}
-
-/// The Millard muscles for the elastic pipeline, in the model's muscle order.
-pub struct ElasticMuscles(pub Vec<Millard>);
-
-/// Weights and thresholds.
-#[derive(Debug, Clone, Copy)]
-pub struct InverseOptions {
-    /// Weight of squared reserve torque on joint rows ((N m)^-2).
-    pub reserve_weight: f64,
-    /// Weight of squared residual force/torque on the root's rows.
-    pub residual_weight: f64,
-    /// A foot point lower than this (m) can carry ground reaction.
-    pub contact_height: f64,
-    /// Regularisation of squared normal and tangential contact force (N^-2).
-    pub normal_force_weight: f64,
-    pub tangential_force_weight: f64,
-    /// A frame whose largest reserve exceeds this (N m) is reported as needing reserves.
-    pub reserve_report: f64,
-    /// Weight of (a - a_previous)^2 against a^2: damps the frame-to-frame chatter that the
-    /// elastic tendon's one-frame-ahead force control would otherwise show. Same for both
-    /// pipelines, so they stay comparable.
-    pub activation_smoothness: f64,
-}
-
-impl Default for InverseOptions {
-    fn default() -> Self {
-        InverseOptions {
-            reserve_weight: 1e3,
-            residual_weight: 1e3,
-            contact_height: 0.03,
-            normal_force_weight: 1e-9,
-            tangential_force_weight: 1e-7,
-            reserve_report: 1.0,
-            activation_smoothness: 1.0,
-        }
-    }
-}
-
-/// Activations and what it took to get them.
-#[derive(Debug, Clone)]
-pub struct InverseResult {
-    pub pipeline: Pipeline,
-    pub muscles: Vec<String>,
-    /// frames x muscles
-    pub activations: Vec<Vec<f64>>,
-    /// Excitations that activation dynamics turn into `activations` (frames x muscles).
-    pub excitations: Vec<Vec<f64>>,
-    /// Names of the rows: independent DoFs by joint (and component).
-    pub rows: Vec<String>,
-    /// Whether a row belongs to the root.
-    pub root_rows: Vec<bool>,
-    /// frames x rows: T' tau - what muscles and ground supplied.
-    pub residuals: Vec<Vec<f64>>,
-    /// Total vertical ground reaction per frame (N).
-    pub vertical_grf: Vec<f64>,
-    /// Frames where the QP did not converge.
-    pub failures: Vec<usize>,
-    /// Elastic equilibria without a solution, evaluated with a rigid tendon instead.
-    pub equilibrium_fallbacks: usize,
-    /// Frames whose largest joint reserve exceeds the report threshold.
-    pub needs_reserves: Vec<usize>,
-    pub seconds: f64,
-    /// For `track`: what the forward simulation did (None for kinematic replay).
-    pub track: Option<super::track::TrackReport>,
-}
+/// How far (in activation) from its tangent's point an elastic muscle's state is advanced by
+/// the tangent instead of a fresh integration: the width of the secant it replaced.
+const ADVANCE_REACH: f64 = 0.02;
 
 impl InverseResult {
     /// No frames yet, with the muscles and rows of `red`.
@@ -99,9 +22,12 @@ impl InverseResult {
             muscles: red.names.clone(),
             activations: Vec::new(),
             excitations: Vec::new(),
+            forces: Vec::new(),
             rows: red.rows.clone(),
             root_rows: red.root_rows.clone(),
+            row_translational: red.translational.clone(),
             residuals: Vec::new(),
+            demand: Vec::new(),
             vertical_grf: Vec::new(),
             failures: Vec::new(),
             equilibrium_fallbacks: 0,
@@ -110,22 +36,66 @@ impl InverseResult {
             track: None,
         }
     }
+
+    /// Appends frame `f`'s solution, with the excitations that reach it from `prev`.
+    fn push(
+        &mut self,
+        f: usize,
+        s: &FrameSolution,
+        prev: Option<&[f64]>,
+        red: &Redundancy<'_>,
+        options: &InverseOptions,
+    ) {
+        if !s.converged {
+            self.failures.push(f);
+        }
+        if s.reserve > options.reserve_report {
+            self.needs_reserves.push(f);
+        }
+        self.vertical_grf.push(s.vertical_grf);
+        self.residuals.push(s.residual.clone());
+        self.demand.push(s.demand.clone());
+        let a = &s.activations;
+        self.excitations.push(match prev {
+            Some(p) => (0..a.len())
+                .map(|m| excitation(p[m], a[m], red.dt, red.tau[m]))
+                .collect(),
+            None => a.clone(),
+        });
+        self.forces.push(s.forces.clone());
+        self.activations.push(a.clone());
+    }
 }
 
-/// How far (in activation) from its tangent's point an elastic muscle's state is advanced by
-/// the tangent instead of a fresh integration: the width of the secant it replaced.
-const ADVANCE_REACH: f64 = 0.02;
-
-/// Solves every frame of `reference` with `pipeline`.
+/// Solves every frame of `reference` with `pipeline`, the ground reaction solved for.
 pub fn inverse(
     reference: &Reference,
     pipeline: Pipeline,
     elastic: Option<&ElasticMuscles>,
     options: &InverseOptions,
 ) -> Result<InverseResult, SolveError> {
+    inverse_with_loads(reference, pipeline, elastic, options, None)
+}
+
+/// Solves every frame of `reference` with `pipeline`; with `loads`, the measured external
+/// loads stand in for the ground reaction (read at the reference's own times).
+pub fn inverse_with_loads(
+    reference: &Reference,
+    pipeline: Pipeline,
+    elastic: Option<&ElasticMuscles>,
+    options: &InverseOptions,
+    loads: Option<&MeasuredLoads>,
+) -> Result<InverseResult, SolveError> {
     let started = std::time::Instant::now();
     let model = &reference.model;
     let mut red = Redundancy::new(model, reference.fps, pipeline, elastic, options)?;
+    red.loads = loads;
+    // In a recorded trial a coordinate the IK never moves is held by its joint, as OpenSim leaves
+    // a locked coordinate out of its constraints (a walk's ground reaction is the QP's own, and
+    // keeps every row; see docs/method.md).
+    if loads.is_some() {
+        red.hold(&held_dofs(model, &reference.qpos));
+    }
     let (nm, dt) = (red.muscles.len(), red.dt);
     let mut d = model.make_data();
     let mut out = InverseResult::empty(pipeline, &red);
@@ -138,29 +108,17 @@ pub fn inverse(
             Some(st) => Fibers::Previous(st, &prev_lengths),
             None => Fibers::Equilibrium,
         };
-        let frame = (
-            &reference.qpos[f][..],
-            &reference.qvel[f][..],
-            &reference.qacc[f][..],
-        );
+        let frame = FrameInput {
+            q: &reference.qpos[f],
+            v: &reference.qvel[f],
+            acc: &reference.qacc[f],
+            time: reference.start + f as f64 * dt,
+        };
         let s = red.solve(&mut d, frame, prev.as_deref(), fibers)?;
-        if !s.converged {
-            out.failures.push(f);
-        }
-        if s.reserve > options.reserve_report {
-            out.needs_reserves.push(f);
-        }
-        out.vertical_grf.push(s.vertical_grf);
-        out.residuals.push(s.residual);
-        let a = s.activations;
-        out.excitations.push(match &prev {
-            Some(p) => (0..nm)
-                .map(|m| excitation(p[m], a[m], dt, red.tau[m]))
-                .collect(),
-            None => a.clone(),
-        });
+        out.push(f, &s, prev.as_deref(), &red, options);
         if pipeline == Pipeline::Elastic {
             let ms = &elastic.expect("checked by Redundancy::new").0;
+            let a = &s.activations;
             // Each muscle's state advances on its own, in parallel.
             let next: Vec<Fiber> = (0..nm)
                 .into_par_iter()
@@ -185,8 +143,7 @@ pub fn inverse(
             state = Some(next);
             prev_lengths = s.lengths;
         }
-        out.activations.push(a.clone());
-        prev = Some(a);
+        prev = Some(out.activations[f].clone());
     }
     out.equilibrium_fallbacks = red.fallbacks;
     out.seconds = started.elapsed().as_secs_f64();

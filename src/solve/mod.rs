@@ -16,18 +16,30 @@
 //! once at the solution; the chosen activation then advances the state along the tangent (or
 //! by a fresh integration when it lands far from the tangent's point). See docs/method.md.
 //!
+//! A recorded trial's measured external loads (force plates, [`loads`]) replace the contact
+//! variables: inverse dynamics is then tau - J' F_ext, as OpenSim's InverseDynamicsTool has
+//! it. The `opensim-so` pipeline is OpenSim 4.6's StaticOptimization on the same QP: the sum
+//! of squared activations and reserve controls, each muscle's force its activation times its
+//! active fiber force along a rigid tendon, no activation dynamics (see [`Pipeline`]).
+//!
 //! `track` (`track::track`): the same QP at every step of a forward MuJoCo simulation, at the
 //! simulated state, for the reference's accelerations plus PD feedback, with the ground reaction
-//! from MuJoCo's own contacts (`mj_inverse`); reserves and residuals are applied, as CMC's.
-//! `frame` holds the per-frame problem that both share.
+//! from MuJoCo's own contacts (`mj_inverse`) or the measured loads; reserves and residuals are
+//! applied, as CMC's. `problem` holds what every solver shares, `frame` the per-frame problem,
+//! `fiber` the elastic muscle between frames.
 
+mod fiber;
 mod frame;
 pub mod inverse;
+pub mod loads;
+pub mod problem;
 pub mod qp;
 pub mod track;
 
-pub use inverse::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, inverse};
-pub use track::{TrackOptions, TrackReport, track};
+pub use inverse::{inverse, inverse_with_loads};
+pub use loads::MeasuredLoads;
+pub use problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline};
+pub use track::{TrackOptions, TrackReport, track, track_with_loads};
 
 /// Errors of the solvers.
 #[derive(Debug, thiserror::Error)]

@@ -25,8 +25,10 @@
 use nalgebra::DMatrix;
 
 use super::SolveError;
-use super::frame::{Fibers, Redundancy, equilibrium_fiber, excitation};
-use super::inverse::{ElasticMuscles, InverseOptions, InverseResult, Pipeline};
+use super::fiber::{Fibers, equilibrium_fiber};
+use super::frame::{FrameInput, Redundancy};
+use super::loads::MeasuredLoads;
+use super::problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, excitation};
 use crate::muscle::millard::{MuscleState, Tolerance, drive::Sampled};
 use crate::retarget::Reference;
 use crate::sim::JointKind;
@@ -78,10 +80,31 @@ pub fn track(
     options: &InverseOptions,
     track: &TrackOptions,
 ) -> Result<InverseResult, SolveError> {
+    track_with_loads(reference, pipeline, elastic, options, track, None)
+}
+
+/// [`track`] with measured external loads: as OpenSim's CMC, the simulation has no contact;
+/// the loads act on it as applied forces at every step, and inverse dynamics subtracts them.
+pub fn track_with_loads(
+    reference: &Reference,
+    pipeline: Pipeline,
+    elastic: Option<&ElasticMuscles>,
+    options: &InverseOptions,
+    track: &TrackOptions,
+    loads: Option<&MeasuredLoads>,
+) -> Result<InverseResult, SolveError> {
     let started = std::time::Instant::now();
     let model = &reference.model;
+    if pipeline == Pipeline::OpenSimSo {
+        return Err(SolveError::Invalid(
+            "the opensim-so pipeline is static optimization, frame by frame: it has no \
+             activation or tendon dynamics to drive a forward simulation (use --mode inverse)"
+                .into(),
+        ));
+    }
     let mut red = Redundancy::new(model, reference.fps, pipeline, elastic, options)?;
-    red.simulated_ground = true;
+    red.simulated_ground = loads.is_none();
+    red.loads = loads;
     let (nm, dt) = (red.muscles.len(), red.dt);
     let index = model.index();
     // Whole MuJoCo steps per frame, no longer than the model's timestep, so the simulation
@@ -91,8 +114,12 @@ pub fn track(
     let h = dt / substeps as f64;
     // The simulation runs on its own mjData; the QP's inverse dynamics on a scratch one.
     let sim_model = match pipeline {
-        Pipeline::Rigid => model.with_timestep(h),
         Pipeline::Elastic => model.with_timestep(h).with_actuation_disabled(),
+        _ => model.with_timestep(h),
+    };
+    let sim_model = match loads {
+        Some(_) => sim_model.with_contacts_disabled(),
+        None => sim_model,
     };
     let mut sim = sim_model.make_data();
     let mut scratch = model.make_data();
@@ -111,7 +138,9 @@ pub fn track(
         .filter(|j| model.body_frame(j.body).parent == 0)
         .flat_map(|j| j.dof_adr..j.dof_adr + j.kind.nv())
         .collect();
-    red.root = Some((root_dofs, track.root_price * model.total_mass()));
+    if loads.is_none() {
+        red.root = Some((root_dofs, track.root_price * model.total_mass()));
+    }
     let millard = elastic.map(|e| &e.0);
     let act_tau: Vec<[f64; 2]> = match (pipeline, millard) {
         (Pipeline::Elastic, Some(ms)) => ms
@@ -186,7 +215,13 @@ pub fn track(
         } else {
             Fibers::Equilibrium
         };
-        let s = red.solve(&mut scratch, (&q, &v, &acc), prev, state)?;
+        let frame = FrameInput {
+            q: &q,
+            v: &v,
+            acc: &acc,
+            time: reference.start + f as f64 * dt + into,
+        };
+        let s = red.solve(&mut scratch, frame, prev, state)?;
         if k == 0 {
             act = s.activations.clone();
             if let (Pipeline::Elastic, Some(ms)) = (pipeline, millard) {
@@ -221,9 +256,13 @@ pub fn track(
         if at_frame {
             out.activations.push(act.clone());
             out.excitations.push(u.clone());
-            // MuJoCo's own reaction, from the contacts of the last step.
-            out.vertical_grf.push(grf);
+            out.forces.push(s.forces.clone());
+            // The measured loads' vertical force, or MuJoCo's own reaction from the contacts
+            // of the last step.
+            out.vertical_grf
+                .push(if loads.is_some() { s.vertical_grf } else { grf });
             out.residuals.push(s.residual);
+            out.demand.push(s.demand);
             report.qpos.push(q);
             report.completed_s = f as f64 * dt;
         }
@@ -257,6 +296,13 @@ pub fn track(
                 reserve
             }
         };
+        let mut applied = applied;
+        if let Some(loads) = loads {
+            // The plates' loads at the simulated pose, as CMC applies them.
+            let t = reference.start + f as f64 * dt + into;
+            sim.kinematics();
+            loads.add_generalised(&mut sim, t, &mut applied)?;
+        }
         sim.set_qfrc_applied(&applied)?;
         sim.step();
         grf = sim.contact_normal_force().1;

@@ -1,0 +1,158 @@
+//! The `opensim-so` pipeline against OpenSim 4.6's StaticOptimization on the same trial, in the
+//! same run (`cargo bench --bench static_opt [-- --subject02]`): subject01's walk on
+//! Gait10dof18musc (18 muscles, 151 frames), and with `--subject02` Arnold's subject02 walk
+//! (19 muscles, 35 coordinates, 679 frames; OpenSim takes minutes). Ours: frames per second of
+//! the solve over the trial's frames on one core, best of rounds (the model conversion and
+//! kinematics are done once, as OpenSim's tool loads its model once). OpenSim's: what
+//! `benches/peers/opensim_so.py` measures around AnalyzeTool.run() (SO with its Kinematics
+//! analysis), run by `$PYTHON` (default python3, which needs `opensim==4.6 scipy`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use musclebench::retarget::{fit, source, trial};
+use musclebench::solve::{self, InverseOptions, MeasuredLoads, Pipeline};
+use musclebench::{benchmark, models, sim::Model};
+
+fn shared(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("shared")
+        .join("data")
+        .join(rel)
+}
+
+/// OpenSim's example loads for subject01 (Gait10dof18musc), its data file named absolutely.
+fn subject01_loads(dir: &Path) -> PathBuf {
+    let grf = shared("opensim-models/Gait10dof18musc/subject01_walk_grf.mot");
+    let force = |name: &str, body: &str, prefix: &str| {
+        format!(
+            "<ExternalForce name=\"{name}\"><applied_to_body>{body}</applied_to_body>\
+             <force_identifier>{prefix}ground_force_v</force_identifier>\
+             <point_identifier>{prefix}ground_force_p</point_identifier>\
+             <torque_identifier>{prefix}ground_torque_</torque_identifier></ExternalForce>"
+        )
+    };
+    let xml = format!(
+        "<OpenSimDocument Version=\"30000\"><ExternalLoads name=\"grf\"><objects>{}{}</objects>\
+         <datafile>{}</datafile></ExternalLoads></OpenSimDocument>\n",
+        force("right", "calcn_r", ""),
+        force("left", "calcn_l", "1_"),
+        grf.display()
+    );
+    let path = dir.join("subject01_walk_grf.xml");
+    std::fs::write(&path, xml).unwrap();
+    path
+}
+
+/// Our frames per second on one core (best of `rounds`), and the frame count.
+fn ours(osim: &Path, ik: &Path, loads: &Path, rounds: usize) -> (f64, usize) {
+    let model = Model::from_file(models::resolve(osim.to_str().unwrap()).unwrap()).unwrap();
+    let storage = opensim_convert::Storage::read(ik).unwrap();
+    let map = source::read_map(source::OPENSIM_COORDINATES, "built-in").unwrap();
+    let input = trial::TrialInput {
+        storage: &storage,
+        label: "ik",
+        map: &map,
+        osim_ranges: None,
+        cutoff: trial::DEFAULT_CUTOFF_HZ,
+    };
+    let weights = fit::read_match(fit::DEFAULT_MATCH, "default").unwrap();
+    let run = trial::trial_reference(&model, &model, &input, &weights).unwrap();
+    let external = opensim_convert::ExternalLoads::read(loads).unwrap();
+    let data_path = external.datafile.clone().unwrap();
+    let data = opensim_convert::Storage::read(&data_path).unwrap();
+    let bound = external.bind(&data, &data_path).unwrap();
+    let lab = run.reference.lab.unwrap();
+    let measured = MeasuredLoads::new(&model, bound, &Default::default(), lab).unwrap();
+    // Frames the loads cover (subject02's end before its IK does).
+    let mut reference = run.reference;
+    let (_, end) = measured.span();
+    let keep = (0..reference.qpos.len())
+        .take_while(|&k| reference.start + k as f64 / reference.fps <= end + 1e-9)
+        .count();
+    reference.qpos.truncate(keep);
+    reference.qvel.truncate(keep);
+    reference.qacc.truncate(keep);
+    let elastic = benchmark::elastic_muscles(&model).unwrap();
+    let options = InverseOptions::default();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let best = (0..rounds)
+        .map(|_| {
+            let t = Instant::now();
+            one.install(|| {
+                solve::inverse_with_loads(
+                    &reference,
+                    Pipeline::OpenSimSo,
+                    Some(&elastic),
+                    &options,
+                    Some(&measured),
+                )
+                .unwrap()
+            });
+            keep as f64 / t.elapsed().as_secs_f64()
+        })
+        .fold(0.0, f64::max);
+    (best, keep)
+}
+
+/// OpenSim's SO frames per second, from the peer's header line; None when it cannot run.
+fn opensim(osim: &Path, ik: &Path, loads: &Path, dir: &Path) -> Option<f64> {
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let out = dir.join("opensim_so.csv");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/peers/opensim_so.py");
+    let status = Command::new(&python)
+        .arg(&script)
+        .args([osim, ik, loads, &out])
+        .arg("--compact")
+        .output()
+        .ok()?;
+    if !status.status.success() {
+        eprintln!(
+            "OpenSim peer did not run ({}); it needs `{python} -m pip install opensim==4.6 scipy`",
+            String::from_utf8_lossy(&status.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        );
+        return None;
+    }
+    let text = std::fs::read_to_string(&out).ok()?;
+    // `# opensim VERSION, N frames in S s`
+    let head = text.lines().next()?;
+    let words: Vec<&str> = head.split_whitespace().collect();
+    let frames: f64 = words.get(3)?.parse().ok()?;
+    let seconds: f64 = words.get(6)?.parse().ok()?;
+    Some(frames / seconds)
+}
+
+fn main() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cases = vec![(
+        "subject01 walk (Gait10dof18musc, 18 muscles)",
+        shared("opensim-models/Gait10dof18musc/subject01.osim"),
+        shared("opensim-models/Gait10dof18musc/subject01_walk_IK.mot"),
+        subject01_loads(dir.path()),
+    )];
+    if std::env::args().any(|a| a == "--subject02") {
+        let a = |f: &str| shared(&format!("mocopaper/ArnoldSubject02Walk3/{f}"));
+        cases.push((
+            "subject02 walk3 (Arnold 2010, 19 muscles)",
+            a("subject02.osim"),
+            a("subject02_walk3_ik_solution.mot"),
+            a("external_loads.xml"),
+        ));
+    }
+    for (name, osim, ik, loads) in cases {
+        let (rate, frames) = ours(&osim, &ik, &loads, 21);
+        print!("{name}: opensim-so {rate:8.0} frames/s on one core ({frames} frames)");
+        match opensim(&osim, &ik, &loads, dir.path()) {
+            Some(os) => println!(", OpenSim 4.6 SO {os:6.1} frames/s: {:.0}x", rate / os),
+            None => println!(", OpenSim 4.6 not run"),
+        }
+    }
+}

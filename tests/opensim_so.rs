@@ -1,0 +1,229 @@
+//! The `opensim-so` pipeline against OpenSim 4.6's own StaticOptimization, on the same model,
+//! trial and loads: a recorded trial of a user data set run as recorded (`compare --dataset`),
+//! the model converted from the trial's `.osim` by `mjcf from-osim`. OpenSim's numbers are in
+//! tests/data/opensim-4.6/*_so.csv, written by `benches/peers/opensim_so.py --compact` (its
+//! docstring says how; the trial's IK at 6 Hz, CoordinateActuators of optimal force 1 on every
+//! free coordinate).
+
+mod common;
+use common::{opensim_reference, shared_data};
+
+use musclebench::benchmark::{self, Options};
+use musclebench::solve::Pipeline;
+
+/// OpenSim's example ExternalLoads for subject01's walk (Gait10dof18musc): `ground_force_*` on
+/// calcn_r, `1_ground_force_*` on calcn_l, all in ground.
+fn subject01_loads(grf: &std::path::Path) -> String {
+    let force = |name: &str, body: &str, prefix: &str| {
+        format!(
+            "<ExternalForce name=\"{name}\"><applied_to_body>{body}</applied_to_body>\
+             <force_expressed_in_body>ground</force_expressed_in_body>\
+             <point_expressed_in_body>ground</point_expressed_in_body>\
+             <force_identifier>{prefix}ground_force_v</force_identifier>\
+             <point_identifier>{prefix}ground_force_p</point_identifier>\
+             <torque_identifier>{prefix}ground_torque_</torque_identifier></ExternalForce>"
+        )
+    };
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"30000\">\
+         <ExternalLoads name=\"WalkingGRF\"><objects>{}{}</objects><groups />\
+         <datafile>{}</datafile></ExternalLoads></OpenSimDocument>\n",
+        force("right", "calcn_r", ""),
+        force("left", "calcn_l", "1_"),
+        grf.display()
+    )
+}
+
+/// Columns of a CSV with a header line (after `#` comments), by name.
+fn read_csv(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let mut cols = vec![Vec::new(); header.len()];
+    for l in lines {
+        for (c, v) in cols.iter_mut().zip(l.split(',')) {
+            c.push(v.parse::<f64>().unwrap());
+        }
+    }
+    header.into_iter().zip(cols).collect()
+}
+
+/// The columns of an OpenSim Storage file, with `time`.
+fn read_sto(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f64>> {
+    let s = opensim_convert::Storage::read(path).unwrap();
+    let mut out: std::collections::BTreeMap<String, Vec<f64>> = s
+        .labels
+        .iter()
+        .cloned()
+        .zip(s.columns.iter().cloned())
+        .collect();
+    out.insert("time".into(), s.time.clone());
+    out
+}
+
+/// Pearson's r.
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}
+
+/// Runs `toml` as a data set on `osim` with the opensim-so pipeline; the activation and force
+/// tables of its one trial.
+fn run_so(
+    dir: &std::path::Path,
+    toml: &str,
+    osim: &std::path::Path,
+) -> (
+    std::collections::BTreeMap<String, Vec<f64>>,
+    std::collections::BTreeMap<String, Vec<f64>>,
+) {
+    let dataset = dir.join("walk.toml");
+    std::fs::write(&dataset, toml).unwrap();
+    let out = dir.join("out");
+    let options = Options {
+        dataset: dataset.display().to_string(),
+        models: vec![osim.display().to_string()],
+        pipelines: vec![Pipeline::OpenSimSo],
+        out: out.clone(),
+        ..Options::default()
+    };
+    benchmark::run(&options, &|_| {}).unwrap();
+    let trial = std::fs::read_dir(out.join("trials"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let find = |suffix: &str| {
+        std::fs::read_dir(&trial)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.to_string_lossy().ends_with(suffix))
+            .unwrap()
+    };
+    (
+        read_sto(&find("opensim-so_activation.sto")),
+        read_sto(&find("opensim-so_force.sto")),
+    )
+}
+
+/// Every muscle within `rmse` of OpenSim, r >= `r_min` for every muscle OpenSim activates above
+/// 0.05, and every joint reserve within `reserve` N m, on the frames where OpenSim's optimizer
+/// converged. Returns the worst RMSE, the lowest r and the largest reserve gap.
+fn conforms(
+    ours: &std::collections::BTreeMap<String, Vec<f64>>,
+    forces: &std::collections::BTreeMap<String, Vec<f64>>,
+    opensim: &std::collections::BTreeMap<String, Vec<f64>>,
+) -> (f64, f64, f64) {
+    let t = &ours["time"];
+    // OpenSim's frames at ours (its times carry a -5e-7 s offset from its spline grid).
+    let pick: Vec<usize> = t
+        .iter()
+        .map(|&x| {
+            (0..opensim["time"].len())
+                .min_by(|&a, &b| {
+                    (opensim["time"][a] - x)
+                        .abs()
+                        .total_cmp(&(opensim["time"][b] - x).abs())
+                })
+                .unwrap()
+        })
+        .collect();
+    let frames: Vec<(usize, usize)> = pick
+        .iter()
+        .enumerate()
+        .filter(|&(k, &o)| {
+            (opensim["time"][o] - t[k]).abs() < 1e-5 && opensim["converged"][o] == 1.0
+        })
+        .map(|(k, &o)| (k, o))
+        .collect();
+    assert!(
+        frames.len() > t.len() / 3,
+        "{} of {} frames compared",
+        frames.len(),
+        t.len()
+    );
+    let (mut worst_rmse, mut lowest_r, mut worst_reserve) = (0.0_f64, 1.0_f64, 0.0_f64);
+    for (name, col) in opensim {
+        if let Some(muscle) = name.strip_prefix("a:") {
+            let a: Vec<f64> = frames.iter().map(|&(k, _)| ours[muscle][k]).collect();
+            let b: Vec<f64> = frames.iter().map(|&(_, o)| col[o]).collect();
+            let rmse = (a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>()
+                / a.len() as f64)
+                .sqrt();
+            worst_rmse = worst_rmse.max(rmse);
+            if b.iter().any(|&v| v > 0.05) {
+                lowest_r = lowest_r.min(pearson(&a, &b));
+            }
+        }
+        if let Some(actuator) = name
+            .strip_prefix("f:")
+            .filter(|n| n.starts_with("reserve_"))
+        {
+            for &(k, o) in &frames {
+                worst_reserve = worst_reserve.max((forces[actuator][k] - col[o]).abs());
+            }
+        }
+    }
+    (worst_rmse, lowest_r, worst_reserve)
+}
+
+#[test]
+fn opensim_so_reproduces_opensims_static_optimization_on_subject01() {
+    let gait = |f: &str| shared_data(&format!("opensim-models/Gait10dof18musc/{f}"));
+    let dir = tempfile::tempdir().unwrap();
+    let loads = dir.path().join("subject01_walk_grf.xml");
+    std::fs::write(&loads, subject01_loads(&gait("subject01_walk_grf.mot"))).unwrap();
+    let toml = format!(
+        "[angles]\n\"Knee Flex/Extension\" = {{ column = \"knee_angle_r\", sign = -1.0 }}\n\
+         [[trial]]\nik = \"{}\"\nexternal_loads = \"{}\"\nbin = \"Free\"\n",
+        gait("subject01_walk_IK.mot").display(),
+        loads.display()
+    );
+    let (ours, forces) = run_so(dir.path(), &toml, &gait("subject01.osim"));
+    let opensim = read_csv(&opensim_reference("subject01_walk_so.csv"));
+    assert_eq!(ours["time"].len(), 151, "every IK frame is solved");
+    let (rmse, r, reserve) = conforms(&ours, &forces, &opensim);
+    // The issue's targets: RMSE <= 0.02, r >= 0.98, reserves within 1 N m.
+    assert!(rmse <= 0.02, "worst activation RMSE {rmse}");
+    assert!(r >= 0.98, "lowest r {r}");
+    assert!(reserve <= 1.0, "largest reserve gap {reserve} N m");
+}
+
+#[test]
+fn opensim_so_follows_opensim_on_arnolds_subject02_where_opensim_solved() {
+    // The second case: Arnold 2010's family (19 muscles, pennated, wrapping; 35 coordinates,
+    // the subtalar and mtp joints locked in the .osim and so constant in the IK, which the
+    // recorded trial then holds), its own ExternalLoads file, IK with OpenSim 4 path labels.
+    // OpenSim's IPOPT fails or stops short on 375 of 679 frames (its log, and its own problem
+    // solved exactly from its moment arms, muscle forces and inverse dynamics: see the peer);
+    // the committed copy keeps the 304 frames it solved (299 of them inside the loads' span).
+    let a = |f: &str| shared_data(&format!("mocopaper/ArnoldSubject02Walk3/{f}"));
+    let dir = tempfile::tempdir().unwrap();
+    let toml = format!(
+        "[angles]\n\"Knee Flex/Extension\" = {{ column = \"knee_angle_r\" }}\n\
+         [[trial]]\nik = \"{}\"\nexternal_loads = \"{}\"\nbin = \"Free\"\n",
+        a("subject02_walk3_ik_solution.mot").display(),
+        a("external_loads.xml").display()
+    );
+    let (ours, forces) = run_so(dir.path(), &toml, &a("subject02.osim"));
+    let opensim = read_csv(&opensim_reference("subject02_walk3_so.csv"));
+    let (rmse, r, reserve) = conforms(&ours, &forces, &opensim);
+    // Shapes agree as on subject01; magnitudes less closely: the converted medial
+    // gastrocnemius, whose path crosses two wraps on one segment, is up to 4 mm long of
+    // OpenSim's where the knee and ankle flex together, which moves its force by up to 15% on
+    // the steep limb of its force-length curve, and with it the tibialis anterior's
+    // co-contraction that balances the ankle (docs/opensim.md).
+    assert!(r >= 0.98, "lowest r {r}");
+    assert!(rmse <= 0.06, "worst activation RMSE {rmse}");
+    assert!(reserve <= 5.0, "largest reserve gap {reserve} N m");
+}
