@@ -23,27 +23,9 @@ fn shared(rel: &str) -> PathBuf {
         .join(rel)
 }
 
-/// OpenSim's example loads for subject01 (Gait10dof18musc), its data file named absolutely.
-fn subject01_loads(dir: &Path) -> PathBuf {
-    let grf = shared("opensim-models/Gait10dof18musc/subject01_walk_grf.mot");
-    let force = |name: &str, body: &str, prefix: &str| {
-        format!(
-            "<ExternalForce name=\"{name}\"><applied_to_body>{body}</applied_to_body>\
-             <force_identifier>{prefix}ground_force_v</force_identifier>\
-             <point_identifier>{prefix}ground_force_p</point_identifier>\
-             <torque_identifier>{prefix}ground_torque_</torque_identifier></ExternalForce>"
-        )
-    };
-    let xml = format!(
-        "<OpenSimDocument Version=\"30000\"><ExternalLoads name=\"grf\"><objects>{}{}</objects>\
-         <datafile>{}</datafile></ExternalLoads></OpenSimDocument>\n",
-        force("right", "calcn_r", ""),
-        force("left", "calcn_l", "1_"),
-        grf.display()
-    );
-    let path = dir.join("subject01_walk_grf.xml");
-    std::fs::write(&path, xml).unwrap();
-    path
+/// OpenSim's example loads for subject01 (Gait10dof18musc), as the README's example gives them.
+fn subject01_loads() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/examples/subject01/subject01_walk_grf.xml")
 }
 
 /// Our frames per second on one core (best of `rounds`), and the frame count.
@@ -136,7 +118,7 @@ fn main() {
         "subject01 walk (Gait10dof18musc, 18 muscles)",
         shared("opensim-models/Gait10dof18musc/subject01.osim"),
         shared("opensim-models/Gait10dof18musc/subject01_walk_IK.mot"),
-        subject01_loads(dir.path()),
+        subject01_loads(),
     )];
     if std::env::args().any(|a| a == "--subject02") {
         let a = |f: &str| shared(&format!("mocopaper/ArnoldSubject02Walk3/{f}"));

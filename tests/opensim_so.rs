@@ -11,29 +11,6 @@ use common::{opensim_reference, shared_data};
 use musclebench::benchmark::{self, Options};
 use musclebench::solve::Pipeline;
 
-/// OpenSim's example ExternalLoads for subject01's walk (Gait10dof18musc): `ground_force_*` on
-/// calcn_r, `1_ground_force_*` on calcn_l, all in ground.
-fn subject01_loads(grf: &std::path::Path) -> String {
-    let force = |name: &str, body: &str, prefix: &str| {
-        format!(
-            "<ExternalForce name=\"{name}\"><applied_to_body>{body}</applied_to_body>\
-             <force_expressed_in_body>ground</force_expressed_in_body>\
-             <point_expressed_in_body>ground</point_expressed_in_body>\
-             <force_identifier>{prefix}ground_force_v</force_identifier>\
-             <point_identifier>{prefix}ground_force_p</point_identifier>\
-             <torque_identifier>{prefix}ground_torque_</torque_identifier></ExternalForce>"
-        )
-    };
-    format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"30000\">\
-         <ExternalLoads name=\"WalkingGRF\"><objects>{}{}</objects><groups />\
-         <datafile>{}</datafile></ExternalLoads></OpenSimDocument>\n",
-        force("right", "calcn_r", ""),
-        force("left", "calcn_l", "1_"),
-        grf.display()
-    )
-}
-
 /// Columns of a CSV with a header line (after `#` comments), by name.
 fn read_csv(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f64>> {
     let text = std::fs::read_to_string(path).unwrap();
@@ -76,18 +53,16 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
     cov / (va * vb).sqrt()
 }
 
-/// Runs `toml` as a data set on `osim` with the opensim-so pipeline; the activation and force
+/// Runs the data set `dataset` on `osim` with the opensim-so pipeline; the activation and force
 /// tables of its one trial.
 fn run_so(
     dir: &std::path::Path,
-    toml: &str,
+    dataset: &std::path::Path,
     osim: &std::path::Path,
 ) -> (
     std::collections::BTreeMap<String, Vec<f64>>,
     std::collections::BTreeMap<String, Vec<f64>>,
 ) {
-    let dataset = dir.join("walk.toml");
-    std::fs::write(&dataset, toml).unwrap();
     let out = dir.join("out");
     let options = Options {
         dataset: dataset.display().to_string(),
@@ -179,17 +154,13 @@ fn conforms(
 
 #[test]
 fn opensim_so_reproduces_opensims_static_optimization_on_subject01() {
-    let gait = |f: &str| shared_data(&format!("opensim-models/Gait10dof18musc/{f}"));
+    // The README's worked example as committed: its TOML and OpenSim's example ExternalLoads
+    // (`ground_force_*` on calcn_r, `1_ground_force_*` on calcn_l, all in ground), with paths
+    // relative to them into ../shared.
+    let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/examples/subject01");
     let dir = tempfile::tempdir().unwrap();
-    let loads = dir.path().join("subject01_walk_grf.xml");
-    std::fs::write(&loads, subject01_loads(&gait("subject01_walk_grf.mot"))).unwrap();
-    let toml = format!(
-        "[angles]\n\"Knee Flex/Extension\" = {{ column = \"knee_angle_r\", sign = -1.0 }}\n\
-         [[trial]]\nik = \"{}\"\nexternal_loads = \"{}\"\nbin = \"Free\"\n",
-        gait("subject01_walk_IK.mot").display(),
-        loads.display()
-    );
-    let (ours, forces) = run_so(dir.path(), &toml, &gait("subject01.osim"));
+    let osim = shared_data("opensim-models/Gait10dof18musc/subject01.osim");
+    let (ours, forces) = run_so(dir.path(), &example.join("walk.toml"), &osim);
     let opensim = read_csv(&opensim_reference("subject01_walk_so.csv"));
     assert_eq!(ours["time"].len(), 151, "every IK frame is solved");
     let (rmse, r, reserve) = conforms(&ours, &forces, &opensim);
@@ -215,7 +186,9 @@ fn opensim_so_follows_opensim_on_arnolds_subject02_where_opensim_solved() {
         a("subject02_walk3_ik_solution.mot").display(),
         a("external_loads.xml").display()
     );
-    let (ours, forces) = run_so(dir.path(), &toml, &a("subject02.osim"));
+    let dataset = dir.path().join("walk.toml");
+    std::fs::write(&dataset, toml).unwrap();
+    let (ours, forces) = run_so(dir.path(), &dataset, &a("subject02.osim"));
     let opensim = read_csv(&opensim_reference("subject02_walk3_so.csv"));
     let (rmse, r, reserve) = conforms(&ours, &forces, &opensim);
     // Shapes agree as on subject01; magnitudes less closely: the converted medial

@@ -37,6 +37,9 @@ pub enum LoadsError {
         line: usize,
         message: String,
     },
+    /// A problem of the data file as a whole (its rows, its time span).
+    #[error("{}: {message}", path.display())]
+    Data { path: PathBuf, message: String },
 }
 
 /// One `ExternalForce` as written in the file.
@@ -162,9 +165,8 @@ impl ExternalLoads {
     /// Binds every force to its columns in `data` (read from `data_path`): each identifier
     /// given must match exactly three columns.
     pub fn bind(&self, data: &Storage, data_path: &Path) -> Result<BoundLoads, LoadsError> {
-        let bad = |message: String| LoadsError::Bad {
+        let bad = |message: String| LoadsError::Data {
             path: data_path.to_path_buf(),
-            line: 0,
             message,
         };
         if data.len() < 2 {
@@ -179,14 +181,15 @@ impl ExternalLoads {
                 if id.is_empty() {
                     return Ok(None);
                 }
-                let c = identifier_columns(&data.labels, id).ok_or_else(|| {
-                    bad(format!(
-                        "ExternalForce `{}` ({}:{}): no three columns `{id}x`, `{id}y`, \
-                         `{id}z` for its {what} identifier `{id}`",
+                let c = identifier_columns(&data.labels, id).ok_or_else(|| LoadsError::Bad {
+                    path: self.path.clone(),
+                    line: f.line,
+                    message: format!(
+                        "ExternalForce `{}`: its {what} identifier `{id}` matches no three \
+                         columns `{id}x`, `{id}y`, `{id}z` in {}",
                         f.name,
-                        self.path.display(),
-                        f.line
-                    ))
+                        data_path.display()
+                    ),
                 })?;
                 Ok(Some(c))
             };
@@ -198,6 +201,7 @@ impl ExternalLoads {
             });
         }
         Ok(BoundLoads {
+            xml: self.path.clone(),
             source: data_path.to_path_buf(),
             time: data.time.clone(),
             columns: data.columns.clone(),
@@ -261,7 +265,8 @@ pub struct Applied {
 /// External loads bound to their data.
 #[derive(Debug, Clone)]
 pub struct BoundLoads {
-    /// The data file, for messages.
+    /// The ExternalLoads file and the data file, for messages.
+    pub xml: PathBuf,
     pub source: PathBuf,
     pub time: Vec<f64>,
     columns: Vec<Vec<f64>>,
@@ -298,9 +303,8 @@ impl BoundLoads {
     /// is an error naming the force and time.
     pub fn at(&self, t: f64) -> Result<Vec<Applied>, LoadsError> {
         let (t0, t1) = self.span();
-        let bad = |message: String| LoadsError::Bad {
+        let bad = |message: String| LoadsError::Data {
             path: self.source.clone(),
-            line: 0,
             message,
         };
         if !(t0 - 1e-9..=t1 + 1e-9).contains(&t) {

@@ -451,10 +451,14 @@ fn assemble<'o>(
         }
     }
     for run in trials {
-        if let Ok(a) = Analysis::of(&run.reference) {
+        // Said per model: the cached MJCF's path would not tell the user which one.
+        let name = &models[run.model].0;
+        if let Ok(mut a) = Analysis::of(&run.reference) {
+            a.model = name.clone();
             out.warnings.extend(a.limit_warnings());
         }
-        out.notes.extend(run.notes.iter().cloned());
+        out.notes
+            .extend(run.notes.iter().map(|n| format!("{name}: {n}")));
     }
     let mut add = |l: String, bin: &str, w: Waveforms| {
         if !rollouts.contains_key(&l) {

@@ -22,9 +22,12 @@ pub struct Diagnostics {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub route: Option<Route>,
     pub frames: usize,
+    /// A walk's speed; for a recorded trial, its centre of mass's speed over the lab floor
+    /// (near 0 on a treadmill, whose belt speed the files do not hold).
     pub speed_m_per_s: f64,
     pub stride_time_s: f64,
-    pub site_rmse_m: f64,
+    /// Mean site RMSE of the fit onto the model; none where the motion was posed directly.
+    pub site_rmse_m: Option<f64>,
     /// RMS and max over frames of the largest joint reserve (N m).
     pub reserve_rms: f64,
     pub reserve_max: f64,
@@ -162,7 +165,8 @@ pub(super) fn diagnostics(
         frames: r.activations.len(),
         speed_m_per_s: reference.speed,
         stride_time_s: reference.stride_time,
-        site_rmse_m: crate::retarget::mean(&reference.site_rmse),
+        site_rmse_m: (!reference.site_rmse.is_empty())
+            .then(|| crate::retarget::mean(&reference.site_rmse)),
         reserve_rms: rms(&joint),
         reserve_max: max(&joint),
         root_residual_rms: rms(&root),

@@ -25,8 +25,9 @@ struct Cli {
 #[derive(Args)]
 struct RunArgs {
     /// Data set walked and scored: schwartz2008 (default), falisse2019, or a user data set
-    /// TOML (its bins' hip, knee and ankle flexion waveforms walked with Schwartz 2008's Free
-    /// timing; see docs/method.md).
+    /// TOML: a trial with `external_loads` is run as recorded (its IK, its measured loads), the
+    /// other bins' hip, knee and ankle waveforms are walked with Schwartz 2008's Free timing
+    /// (docs/method.md).
     #[arg(long, default_value = "schwartz2008")]
     dataset: String,
     /// Models, comma-separated.

@@ -57,6 +57,11 @@ use crate::io::gaitdata::{Band, SpeedBin};
 pub enum DatasetError {
     #[error("{path}: {message}")]
     Bad { path: String, message: String },
+    /// A reader's error, which names its file (and line) itself.
+    #[error(transparent)]
+    Loads(#[from] opensim_convert::LoadsError),
+    #[error(transparent)]
+    Storage(#[from] opensim_convert::StorageError),
 }
 
 #[derive(serde::Deserialize)]
@@ -231,17 +236,15 @@ fn recorded_loads(
     grf: Option<PathBuf>,
     (t0, t1): (f64, f64),
 ) -> Result<(ExternalLoads, PathBuf, (f64, f64)), DatasetError> {
-    let loads = ExternalLoads::read(xml).map_err(|e| bad(xml, e.to_string()))?;
+    let loads = ExternalLoads::read(xml)?;
     let data = grf.or_else(|| loads.datafile.clone()).ok_or_else(|| {
         bad(
             xml,
             "names no <datafile>: give the trial's `grf` (the loads' data file)".into(),
         )
     })?;
-    let storage = opensim_convert::Storage::read(&data).map_err(|e| bad(&data, e.to_string()))?;
-    let bound = loads
-        .bind(&storage, &data)
-        .map_err(|e| bad(&data, e.to_string()))?;
+    let storage = opensim_convert::Storage::read(&data)?;
+    let bound = loads.bind(&storage, &data)?;
     let (a, b) = bound.span();
     let (from, to) = (a.max(t0), b.min(t1));
     if from >= to {
@@ -436,6 +439,19 @@ fn read_trial(
     // covers.
     let strikes = match &recorded {
         Some((ik, (t0, t1), _, _)) => {
+            // Strikes the user wrote are all scored, so each must lie where the trial runs;
+            // those found in the loads are taken where the IK runs too.
+            if let Some(s) = trial
+                .strikes
+                .iter()
+                .flatten()
+                .find(|&&s| s < *t0 - 1e-9 || s > *t1 + 1e-9)
+            {
+                return Err(tbad(format!(
+                    "strike at {s} s lies outside {t0} to {t1} s, where the IK and the loads \
+                     overlap"
+                )));
+            }
             let inside: Vec<f64> = strikes
                 .iter()
                 .copied()

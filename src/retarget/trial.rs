@@ -191,6 +191,7 @@ pub fn trial_reference(
     let ground_error = low
         .iter()
         .fold((0.0_f64, 0.0_f64), |(p, f), &z| (p.max(-z), f.max(z)));
+    let speed = walking_speed(target, &qpos, h)?;
     let reference = Reference {
         model: target.clone(),
         fps,
@@ -198,7 +199,7 @@ pub fn trial_reference(
         qpos,
         qvel,
         qacc,
-        speed: 0.0,
+        speed,
         stride_time: n as f64 * h,
         site_rmse: rmse,
         fit_site_rmse: fit_rmse,
@@ -212,6 +213,21 @@ pub fn trial_reference(
         route,
         notes,
     })
+}
+
+/// The mean walking speed (m/s): the whole body's centre of mass, its horizontal path from the
+/// first frame to the last over the time between them (MuJoCo's z is up).
+fn walking_speed(model: &Model, qpos: &[Vec<f64>], h: f64) -> Result<f64, RetargetError> {
+    if qpos.len() < 2 {
+        return Ok(0.0);
+    }
+    let mut d = model.make_data();
+    let mut com = |q: &[f64]| -> Result<[f64; 3], RetargetError> {
+        d.set_pose(q)?;
+        Ok(d.subtree_com(0))
+    };
+    let (a, b) = (com(&qpos[0])?, com(&qpos[qpos.len() - 1])?);
+    Ok((b[0] - a[0]).hypot(b[1] - a[1]) / ((qpos.len() - 1) as f64 * h))
 }
 
 #[cfg(test)]

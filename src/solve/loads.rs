@@ -8,7 +8,7 @@
 
 use std::collections::BTreeMap;
 
-use opensim_convert::BoundLoads;
+use opensim_convert::{BoundLoads, ExternalForce};
 
 use super::SolveError;
 use crate::retarget::lab::LabFrame;
@@ -57,16 +57,18 @@ impl MeasuredLoads {
         lab: LabFrame,
     ) -> Result<MeasuredLoads, SolveError> {
         let index = model.index();
-        let frame = |force: &str, name: &str| -> Result<Frame, SolveError> {
+        let frame = |force: &ExternalForce, name: &str| -> Result<Frame, SolveError> {
             if name == "ground" {
                 return Ok(Frame::Ground);
             }
             let mapped = bodies.get(name).map_or(name, String::as_str);
             index.body(mapped).map(Frame::Body).ok_or_else(|| {
                 SolveError::Invalid(format!(
-                    "{}: ExternalForce `{force}` names body `{mapped}`, which model {} lacks \
+                    "{}:{}: ExternalForce `{}` names body `{mapped}`, which model {} lacks \
                      (map it under [bodies] in the data set)",
-                    loads.source.display(),
+                    loads.xml.display(),
+                    force.line,
+                    force.name,
                     model.label()
                 ))
             })
@@ -76,7 +78,7 @@ impl MeasuredLoads {
             .iter()
             .map(|b| {
                 let f = &b.force;
-                let body = match frame(&f.name, &f.applied_to_body)? {
+                let body = match frame(f, &f.applied_to_body)? {
                     Frame::Body(b) => b,
                     Frame::Ground => {
                         return Err(SolveError::Invalid(format!(
@@ -88,8 +90,8 @@ impl MeasuredLoads {
                 };
                 Ok(Placed {
                     body,
-                    force_frame: frame(&f.name, &f.force_expressed_in_body)?,
-                    point_frame: frame(&f.name, &f.point_expressed_in_body)?,
+                    force_frame: frame(f, &f.force_expressed_in_body)?,
+                    point_frame: frame(f, &f.point_expressed_in_body)?,
                 })
             })
             .collect::<Result<_, _>>()?;
