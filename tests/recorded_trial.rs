@@ -205,3 +205,40 @@ fn a_recorded_trial_runs_as_recorded_and_writes_opensim_storage_per_trial() {
     let bw = entry["mean_vertical_grf_bw"].as_f64().unwrap();
     assert!((0.8..1.2).contains(&bw), "{entry}");
 }
+
+#[test]
+fn track_applies_the_measured_loads_and_follows_the_recorded_ik() {
+    // `--mode track` with measured loads: MuJoCo's contacts are off and the plates' forces are
+    // applied at their centres of pressure, as OpenSim's CMC applies ExternalLoads.
+    let dir = tempfile::tempdir().unwrap();
+    let xml = loads_xml(dir.path(), "grf.xml", &|t| t);
+    let emg = synthetic_emg(dir.path(), 0.0, 2.5);
+    let toml = data_set(dir.path(), "walk.toml", &xml, &format!("emg = {emg:?}\n"));
+    let out = dir.path().join("out");
+    let o = Options {
+        dataset: toml.display().to_string(),
+        models: vec!["mm240-2d".into()],
+        pipelines: vec![Pipeline::Rigid],
+        mode: benchmark::Mode::Track,
+        out: out.clone(),
+        ..Options::default()
+    };
+    benchmark::run(&o, &|_| {}).unwrap();
+    let diagnostics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("diagnostics.json")).unwrap()).unwrap();
+    let e = &diagnostics.as_array().unwrap()[0];
+    assert_eq!(e["kind"], "recorded", "{e}");
+    assert_eq!(e["fell"], false, "{e}");
+    // The whole recorded span (151 frames at 60 Hz) is simulated, within 3 degrees RMS of the IK.
+    let (done, of) = (
+        e["completed_s"].as_f64().unwrap(),
+        e["reference_s"].as_f64().unwrap(),
+    );
+    assert!(
+        (done - of).abs() < 1e-6 && (of - 151.0 / 60.0).abs() < 1e-6,
+        "{e}"
+    );
+    assert!(e["joint_tracking_rms_deg"].as_f64().unwrap() < 3.0, "{e}");
+    let bw = e["mean_vertical_grf_bw"].as_f64().unwrap();
+    assert!((0.8..1.2).contains(&bw), "{e}");
+}

@@ -96,7 +96,7 @@ enum Command {
         /// Column of --grf holding the vertical force.
         #[arg(long, default_value = "ground_force_vy")]
         grf_column: String,
-        /// The speed bin the rollouts belong to (.mot/.sto: default Free; .npz: default by each
+        /// The speed bin the rollouts belong to (.mot/.sto: default the data set's only bin, else Free; .npz: default by each
         /// gait cycle's speed).
         #[arg(long)]
         bin: Option<String>,

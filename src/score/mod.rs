@@ -104,6 +104,12 @@ pub fn score_files(
         None => Vec::new(),
     };
     let bin = series.and_then(|o| o.bin.as_deref());
+    // A time series belongs to the data set's one bin when it has one (perry-burnfield's
+    // `Adult`), else to the free-speed bin.
+    let series_bin = bin.unwrap_or(match &human[..] {
+        [only] => only.name.as_str(),
+        _ => "Free",
+    });
     let mut models = Vec::new();
     for p in rollouts {
         let label = p
@@ -114,7 +120,7 @@ pub fn score_files(
         models.push(match (ext, grf) {
             ("npz", _) => rollout_npz::read_npz(p, &label, &map, bin, &human)?,
             ("mot" | "sto", Some(_)) => {
-                rollout::read_storage(p, &label, &map, bin.unwrap_or("Free"), &strikes)?
+                rollout::read_storage(p, &label, &map, series_bin, &strikes)?
             }
             ("mot" | "sto", None) => return Err(RunError::NeedsCycles(p.display().to_string())),
             _ => rollout::read_csv(p, &label, &map)?,

@@ -134,9 +134,27 @@ pub enum SeriesError {
 /// `/forceset/m/activation`) and SCONE/HyFyDy (`m.activation`).
 fn find_column<'a>(s: &'a opensim_convert::Storage, name: &str, muscle: bool) -> Option<&'a [f64]> {
     if muscle {
-        s.column(&format!("{name}.activation"))
-            .or_else(|| s.column(&format!("/forceset/{name}/activation")))
-            .or_else(|| s.column(name))
+        let own = |n: &str| {
+            s.column(&format!("{n}.activation"))
+                .or_else(|| s.column(&format!("/forceset/{n}/activation")))
+                .or_else(|| s.column(n))
+        };
+        // A gait2392-family file's lumped muscle (tib_ant_r, hamstrings_r) stands for the
+        // MyoSuite ones (tibant_r; semimem_r, semiten_r, bflh_r) the maps name.
+        own(name).or_else(|| {
+            s.labels.iter().find_map(|label| {
+                let muscle = label
+                    .strip_prefix("/forceset/")
+                    .and_then(|l| l.strip_suffix("/activation"))
+                    .or_else(|| label.strip_suffix(".activation"))
+                    .unwrap_or(label);
+                crate::retarget::convention::myosuite_names(muscle)
+                    .iter()
+                    .any(|n| n == name)
+                    .then(|| own(muscle))
+                    .flatten()
+            })
+        })
     } else {
         s.column(name)
             .or_else(|| s.column(&format!("{name}/value")))
@@ -205,4 +223,33 @@ pub fn read_storage(
         label: label.to_owned(),
         bins: BTreeMap::from([(bin.to_owned(), w)]),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A storage with one column per label, each column its index.
+    fn storage(labels: &[&str]) -> opensim_convert::Storage {
+        opensim_convert::Storage {
+            name: "test".into(),
+            header: BTreeMap::new(),
+            labels: labels.iter().map(|l| l.to_string()).collect(),
+            time: vec![0.0],
+            columns: (0..labels.len()).map(|i| vec![i as f64]).collect(),
+        }
+    }
+
+    #[test]
+    fn lumped_gait2392_columns_stand_for_the_myosuite_muscles() {
+        let s = storage(&["/forceset/tib_ant_r/activation", "hamstrings_r", "soleus_r"]);
+        assert_eq!(find_column(&s, "tibant_r", true), Some(&[0.0][..]));
+        for part in ["semimem_r", "semiten_r", "bflh_r"] {
+            assert_eq!(find_column(&s, part, true), Some(&[1.0][..]));
+        }
+        assert_eq!(find_column(&s, "soleus_r", true), Some(&[2.0][..]));
+        // The other side, and muscles no column stands for, stay absent.
+        assert_eq!(find_column(&s, "tibant_l", true), None);
+        assert_eq!(find_column(&s, "gasmed_r", true), None);
+    }
 }
