@@ -34,3 +34,17 @@ pub fn run(body: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
 pub fn not_built(command: &str, issue: u32) -> anyhow::Result<()> {
     anyhow::bail!("`{command}` is not built yet (tracked in issue #{issue})")
 }
+
+/// The largest count a user can set (cycles, frames, threads): bounded before anything is
+/// allocated or looped.
+pub const MAX_COUNT: usize = 10_000;
+
+/// A count option: an integer from 1 to [`MAX_COUNT`].
+pub fn count(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if (1..=MAX_COUNT).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "expected a whole number from 1 to {MAX_COUNT}, got `{s}`"
+        )),
+    }
+}

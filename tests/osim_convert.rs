@@ -151,7 +151,10 @@ fn iliopsoas_leaves_its_conditional_point_where_opensim_switches_it_off() {
             "{note:?}"
         );
     }
-    let errors = from_osim::validate(&c, &part).unwrap();
+    // The partial sweep validates the muscles it has; `validate` refuses it as cut short.
+    assert!(from_osim::validate(&c, &part).is_err());
+    let only = ["iliopsoas_r", "iliopsoas_l"].into_iter().collect();
+    let errors = from_osim::validate_muscles(&c, &part, Some(&only)).unwrap();
     assert_eq!(errors.len(), 2);
     for e in errors {
         // The three samples below -90 deg: -96, -108 and -120 deg.

@@ -123,17 +123,37 @@ pub(crate) fn muscle(el: &Element, path: &Path) -> Result<OsimMuscle, OsimError>
             properties.insert(c.name.clone(), v);
         }
     }
-    let mut required = |key: &str| {
-        properties
+    if let Some((key, v)) = properties.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(bad(format!("<{key}> {v} is not a finite number")));
+    }
+    // The muscle's size is physical: positive forces and lengths, a pennation below 90 deg.
+    let mut positive = |key: &str| {
+        let v = properties
             .remove(key)
-            .ok_or_else(|| bad(format!("no numeric <{key}>")))
+            .ok_or_else(|| bad(format!("no numeric <{key}>")))?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(format!("<{key}> {v} must be positive")))
+        }
     };
+    let max_isometric_force = positive("max_isometric_force")?;
+    let optimal_fiber_length = positive("optimal_fiber_length")?;
+    let tendon_slack_length = positive("tendon_slack_length")?;
+    let pennation_angle_at_optimal = properties
+        .remove("pennation_angle_at_optimal")
+        .unwrap_or(0.0);
+    if !(0.0..std::f64::consts::FRAC_PI_2).contains(&pennation_angle_at_optimal) {
+        return Err(bad(format!(
+            "<pennation_angle_at_optimal> {pennation_angle_at_optimal} rad must lie in [0, pi/2)"
+        )));
+    }
     Ok(OsimMuscle {
         kind: el.name.clone(),
-        max_isometric_force: required("max_isometric_force")?,
-        optimal_fiber_length: required("optimal_fiber_length")?,
-        tendon_slack_length: required("tendon_slack_length")?,
-        pennation_angle_at_optimal: required("pennation_angle_at_optimal").unwrap_or(0.0),
+        max_isometric_force,
+        optimal_fiber_length,
+        tendon_slack_length,
+        pennation_angle_at_optimal,
         properties,
         curves,
         line: el.line,

@@ -61,6 +61,15 @@ pub enum StorageError {
     },
     #[error("{}: duplicate column label `{label}`", path.display())]
     DuplicateLabel { path: PathBuf, label: String },
+    #[error("{}:{line}: column `{column}`: `{text}` is not a finite number", path.display())]
+    NotFinite {
+        path: PathBuf,
+        line: usize,
+        column: String,
+        text: String,
+    },
+    #[error("{}: `inDegrees={value}`: expected yes or no", path.display())]
+    InDegrees { path: PathBuf, value: String },
 }
 
 /// A table of time-stamped named columns.
@@ -106,16 +115,30 @@ impl Storage {
 
     /// Reads a `.mot` or `.sto` file.
     pub fn read(path: impl AsRef<Path>) -> Result<Storage, StorageError> {
-        let path = path.as_ref();
+        Storage::read_checked(path.as_ref(), false)
+    }
+
+    /// Reads a `.mot` or `.sto` file whose every value must be finite (kinematics, activations;
+    /// force plates leave NaN where nothing stands on them, so they are read with
+    /// [`Storage::read`]).
+    pub fn read_finite(path: impl AsRef<Path>) -> Result<Storage, StorageError> {
+        Storage::read_checked(path.as_ref(), true)
+    }
+
+    fn read_checked(path: &Path, finite: bool) -> Result<Storage, StorageError> {
         let text = fs::read_to_string(path).map_err(|source| StorageError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Storage::parse(&text, path)
+        Storage::parse_checked(&text, path, finite)
     }
 
     /// Parses Storage text; `path` only names the source in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Storage, StorageError> {
+        Storage::parse_checked(text, path, false)
+    }
+
+    fn parse_checked(text: &str, path: &Path, finite: bool) -> Result<Storage, StorageError> {
         let p = || path.to_path_buf();
         let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
         let mut name = String::new();
@@ -135,6 +158,14 @@ impl Storage {
         }
         if !found_end {
             return Err(StorageError::NoEndHeader { path: p() });
+        }
+        if let Some(v) = header.get("inDegrees")
+            && !["yes", "no"].iter().any(|w| v.eq_ignore_ascii_case(w))
+        {
+            return Err(StorageError::InDegrees {
+                path: p(),
+                value: v.clone(),
+            });
         }
         let (label_line, labels_raw) = lines
             .by_ref()
@@ -212,6 +243,14 @@ impl Storage {
                     }
                     time.push(v);
                 } else {
+                    if finite && !v.is_finite() {
+                        return Err(StorageError::NotFinite {
+                            path: p(),
+                            line: n,
+                            column: labels[c - 1].clone(),
+                            text: f.to_string(),
+                        });
+                    }
                     columns[c - 1].push(v);
                 }
             }

@@ -111,7 +111,15 @@ impl Trc {
                 s.parse()
                     .map_err(|_| bad(i + 1, format!("{what}: `{s}` is not a number")))
             };
-            time.push(num(f[1], "Time")?);
+            let t = num(f[1], "Time")?;
+            // NaN times are refused too: `t > prev` is false for them.
+            if time.last().is_some_and(|&prev: &f64| {
+                t.partial_cmp(&prev) != Some(std::cmp::Ordering::Greater)
+            }) || !t.is_finite()
+            {
+                return Err(bad(i + 1, format!("Time {t} does not increase")));
+            }
+            time.push(t);
             for (m, name) in names.iter().enumerate() {
                 let c = 2 + 3 * m;
                 positions[m].push([
@@ -120,6 +128,9 @@ impl Trc {
                     num(f[c + 2], name)? * scale,
                 ]);
             }
+        }
+        if time.is_empty() {
+            return Err(bad(lines.len().max(1), "no frames after the header".into()));
         }
         Ok(Trc {
             rate,

@@ -63,7 +63,8 @@ impl<'a> Recorded<'a> {
         weights: &BTreeMap<String, Weights>,
     ) -> Result<TrialRun, BenchmarkError> {
         let trial = &self.data.recorded[t];
-        let storage = opensim_convert::Storage::read(&trial.ik).map_err(RetargetError::from)?;
+        let storage =
+            opensim_convert::Storage::read_finite(&trial.ik).map_err(RetargetError::from)?;
         let label = trial.ik.display().to_string();
         let input = TrialInput {
             storage: &storage,

@@ -47,14 +47,14 @@ struct RunArgs {
     /// Replace an existing --out folder.
     #[arg(long)]
     force: bool,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads (default: all cores; 1 to 10000).
+    #[arg(long, value_parser = musclebench::cli::count)]
     threads: Option<usize>,
     /// Speed bins to run, comma-separated (default: all), e.g. "Free,Fast".
     #[arg(long, value_delimiter = ',')]
     bins: Option<Vec<String>>,
-    /// Gait cycles per speed bin (the first one only lets activation settle).
-    #[arg(long, default_value_t = 3)]
+    /// Gait cycles per speed bin (the first one only lets activation settle; 1 to 10000).
+    #[arg(long, default_value_t = 3, value_parser = musclebench::cli::count)]
     cycles: usize,
     /// MODEL=PATH: roll the policy at PATH (a `mirl train` run folder, or a TorchScript file
     /// such as a Stable-Baselines3 export) out along each bin's reference on MODEL, scored as

@@ -47,7 +47,8 @@ enum Command {
         /// Millard elastic tendons instead of MuJoCo's rigid ones.
         #[arg(long)]
         elastic: bool,
-        #[arg(long, default_value_t = 16)]
+        /// Parallel environments (1 to 10000).
+        #[arg(long, default_value_t = 16, value_parser = musclebench::cli::count)]
         envs: usize,
         #[arg(long, default_value_t = 200)]
         updates: usize,

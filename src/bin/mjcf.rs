@@ -73,7 +73,7 @@ enum Command {
         #[arg(long)]
         factors: PathBuf,
         /// Target total mass (kg); masses are scaled uniformly to reach it.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         mass: Option<f64>,
     },
     /// Remove bodies (names or glob patterns) with their subtrees and everything naming them.

@@ -32,7 +32,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Local error tolerance of the integrator (activation, normalised fiber length).
-        #[arg(long, default_value_t = Tolerance::tight().accuracy)]
+        #[arg(long, default_value_t = Tolerance::tight().accuracy, allow_negative_numbers = true)]
         accuracy: f64,
     },
     /// Static equilibrium for the rows of a CSV with static.csv's input columns; write them

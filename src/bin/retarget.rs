@@ -1,6 +1,6 @@
 //! `retarget`: fit a motion onto an MJCF model (GMR-style) and write the reference.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
@@ -54,11 +54,11 @@ struct Cli {
     /// Match table (TOML: [sites] name = { position, rotation }); default: MuscleMimic's sites.
     #[arg(long)]
     sites: Option<PathBuf>,
-    /// Gait cycles to write.
-    #[arg(long, default_value_t = 3)]
+    /// Gait cycles to write (1 to 10000).
+    #[arg(long, default_value_t = 3, value_parser = musclebench::cli::count)]
     cycles: usize,
-    /// Frames per gait cycle.
-    #[arg(long, default_value_t = 100)]
+    /// Frames per gait cycle (1 to 10000).
+    #[arg(long, default_value_t = 100, value_parser = musclebench::cli::count)]
     frames: usize,
     /// Replace existing outputs.
     #[arg(long)]
@@ -87,14 +87,9 @@ fn run(args: Cli) -> Result<()> {
         .chain(args.report.as_ref())
         .chain(args.mot.as_ref())
         .collect();
-    for p in &outputs {
-        if p.exists() && !args.force {
-            bail!(
-                "{}: already exists; not overwritten (use --force to replace it)",
-                p.display()
-            );
-        }
-    }
+    let outputs: Vec<&Path> = outputs.iter().map(|p| p.as_path()).collect();
+    // Checked before any work, written together after it.
+    let staged = musclebench::io::Staged::new(&outputs, args.force)?;
     let source = Model::from_file(models::resolve(&args.source)?)?;
     let target_path = models::resolve(&args.target)?;
     let target = Model::from_file(&target_path)?;
@@ -141,10 +136,10 @@ fn run(args: Cli) -> Result<()> {
     let references = clips.fit(&request, &|| bar.inc(1))?;
     bar.finish_and_clear();
     if npz {
-        retarget::npz::write_npz(&references, &args.out, args.force)?;
+        retarget::npz::write_npz(&references, staged.path(&args.out), true)?;
     }
     if let Some(m) = mot_out {
-        retarget::write_mot(&references[0], m, args.force)?;
+        retarget::write_mot(&references[0], staged.path(m), true)?;
     }
     let analyses = references
         .iter()
@@ -157,8 +152,9 @@ fn run(args: Cli) -> Result<()> {
             serde_json::to_string_pretty(&analyses)
         }
         .context("serialising the analysis")?;
-        musclebench::io::write_atomic(p, json.as_bytes(), args.force)?;
+        musclebench::io::write_atomic(staged.path(p), json.as_bytes(), true)?;
     }
+    staged.commit()?;
     for warning in analyses.iter().flat_map(Analysis::limit_warnings) {
         eprintln!("warning: {warning}");
     }

@@ -297,6 +297,21 @@ pub fn load(path: &Path) -> Result<UserDataset, DatasetError> {
     if !(cutoff.is_finite() && cutoff >= 0.0) {
         return Err(bad(path, format!("ik_cutoff_hz = {cutoff}: expected >= 0")));
     }
+    if let Some(m) = f
+        .mass
+        .filter(|m| !(m.is_finite() && *m > 0.0 && *m < 1000.0))
+    {
+        return Err(bad(
+            path,
+            format!("mass = {m} kg: a subject's mass is a positive number under 1000 kg"),
+        ));
+    }
+    if let Some((channel, v)) = f.mvc.iter().find(|(_, v)| !(v.is_finite() && **v > 0.0)) {
+        return Err(bad(
+            path,
+            format!("mvc for `{channel}` = {v}: an MVC must be a positive number"),
+        ));
+    }
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut gathered = Gathered::default();
     let mut recorded = Vec::new();

@@ -1,6 +1,6 @@
 //! Raw EMG to a linear envelope, the field's standard chain (e.g. SENIAM; Winter, Biomechanics
 //! and Motor Control of Human Movement): remove the DC offset, zero-phase Butterworth band-pass
-//! (default 20-450 Hz, the upper edge capped below Nyquist), full-wave rectification, zero-phase
+//! (default 20-450 Hz; raw EMG sampled below twice the upper edge is refused), full-wave rectification, zero-phase
 //! low-pass (default 6 Hz). Then normalisation per channel, and an optional electromechanical
 //! delay shift.
 
@@ -8,6 +8,7 @@ use super::filter::{FilterError, Sos};
 
 /// Envelope settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EnvelopeSettings {
     pub band_low_hz: f64,
     pub band_high_hz: f64,
@@ -34,6 +35,12 @@ pub enum EnvelopeError {
     NonFinite { channel: String, index: usize },
     #[error("EMG channel `{channel}` is flat (all samples equal): no signal")]
     Flat { channel: String },
+    #[error(
+        "EMG channel `{channel}`: sampled at {fs} Hz, below twice the band-pass's upper edge \
+         ({high} Hz); give envelope.band_high_hz under {} Hz, or emg_kind = \"envelope\" for an \
+         envelope", fs / 2.0
+    )]
+    Rate { channel: String, fs: f64, high: f64 },
     #[error("EMG channel `{channel}`: {source}")]
     Filter {
         channel: String,
@@ -65,8 +72,16 @@ pub fn envelope(
     };
     let mean = raw.iter().sum::<f64>() / raw.len() as f64;
     let centred: Vec<f64> = raw.iter().map(|v| v - mean).collect();
-    // Keep the upper band edge below Nyquist (e.g. 450 Hz at fs = 900 Hz or less).
-    let high = s.band_high_hz.min(0.45 * fs);
+    // A band reaching past Nyquist cannot be filtered: the recording is not raw EMG at the
+    // rate the band-pass needs (or it is already an envelope).
+    let high = s.band_high_hz;
+    if fs.partial_cmp(&(2.0 * high)) != Some(std::cmp::Ordering::Greater) {
+        return Err(EnvelopeError::Rate {
+            channel: channel.into(),
+            fs,
+            high,
+        });
+    }
     let band = Sos::bandpass(s.order, s.band_low_hz, high, fs).map_err(filter_err)?;
     let rectified: Vec<f64> = band
         .filtfilt(&centred)

@@ -6,6 +6,7 @@
 
 /// Heel-strike detection settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StrikeSettings {
     /// Contact when the vertical force rises through this (N).
     pub threshold_n: f64,

@@ -100,6 +100,12 @@ pub(super) fn marker_strikes(
         let c = opensim_convert::Trc::read(path).map_err(|e| e.to_string())?;
         (c.time, c.markers.into_iter().zip(c.positions).collect())
     };
+    if time.len() < 2 {
+        return Err(format!(
+            "{} marker frames; at least 2 are needed",
+            time.len()
+        ));
+    }
     let get = |m: &str| markers.get(m).cloned();
     let heel_name = heel.ok_or("give the `heel` marker")?;
     let heel = get(heel_name).ok_or(format!("no marker `{heel_name}`"))?;

@@ -34,6 +34,21 @@ impl Table {
             });
         };
         let headers: Vec<String> = header.split(',').map(|s| s.trim().to_owned()).collect();
+        if let Some((a, b)) = (0..headers.len())
+            .flat_map(|b| (0..b).map(move |a| (a, b)))
+            .find(|&(a, b)| headers[a] == headers[b])
+        {
+            return Err(IoError::Parse {
+                path: path.into(),
+                line: header_line(&text),
+                message: format!(
+                    "column `{}` appears twice (columns {} and {})",
+                    headers[a],
+                    a + 1,
+                    b + 1
+                ),
+            });
+        }
         let mut rows = Vec::new();
         for (i, line) in lines {
             let fields: Vec<String> = line.split(',').map(|s| s.trim().to_owned()).collect();
@@ -99,4 +114,9 @@ pub fn write(
 /// A number as the shortest text that reads back to the same bits.
 pub fn num(x: f64) -> String {
     format!("{x:?}")
+}
+
+/// The 1-based line of the first non-blank line (the header).
+fn header_line(text: &str) -> usize {
+    text.lines().position(|l| !l.trim().is_empty()).unwrap_or(0) + 1
 }

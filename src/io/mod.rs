@@ -58,3 +58,80 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), Io
     }
     result.map_err(io)
 }
+
+/// Files one command writes together: each is written to a staging name beside its
+/// destination ([`Staged::path`]), and [`Staged::commit`] renames them all into place once all
+/// were written. Dropped uncommitted, it removes what it staged, so a failure part-way leaves
+/// none of the outputs.
+pub struct Staged {
+    /// (staging path, destination).
+    files: Vec<(PathBuf, PathBuf)>,
+    committed: bool,
+}
+
+impl Staged {
+    /// Stages `destinations`: each must be new (unless `overwrite`) in a folder that exists,
+    /// checked before anything is written.
+    pub fn new(destinations: &[&Path], overwrite: bool) -> Result<Staged, IoError> {
+        let mut files = Vec::new();
+        for &dest in destinations {
+            if !overwrite && dest.exists() {
+                return Err(IoError::Exists(dest.to_path_buf()));
+            }
+            let parent = match dest.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p,
+                _ => Path::new("."),
+            };
+            if !parent.is_dir() {
+                return Err(IoError::Io {
+                    path: dest.to_path_buf(),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        format!("its folder {} does not exist", parent.display()),
+                    ),
+                });
+            }
+            let name = dest
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let staging = dest.with_file_name(format!(".{name}.staged-{}", std::process::id()));
+            files.push((staging, dest.to_path_buf()));
+        }
+        Ok(Staged {
+            files,
+            committed: false,
+        })
+    }
+
+    /// Where to write `destination` until the commit.
+    pub fn path(&self, destination: &Path) -> &Path {
+        self.files
+            .iter()
+            .find(|(_, d)| d == destination)
+            .map(|(s, _)| s.as_path())
+            .expect("a staged destination")
+    }
+
+    /// Renames every staged file into place.
+    pub fn commit(mut self) -> Result<(), IoError> {
+        for (staging, dest) in &self.files {
+            std::fs::rename(staging, dest).map_err(|source| IoError::Io {
+                path: dest.clone(),
+                source,
+            })?;
+        }
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            for (staging, _) in &self.files {
+                let _ = std::fs::remove_file(staging);
+            }
+        }
+    }
+}

@@ -64,6 +64,7 @@ impl RewardKind {
 
 /// A term's temperature (beta) and weight.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Term {
     pub beta: f64,
     pub weight: f64,

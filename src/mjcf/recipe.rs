@@ -129,6 +129,27 @@ pub fn apply(doc: &mut Document, step: &Step, log: &mut EditLog) -> Result<(), M
                         )));
                     }
                 };
+                let info = &model.index().joints[id];
+                // Locked where the joint can be: inside its range (limited or nominal), and
+                // a finite value for joints without one.
+                let [lo, hi] = info.range.unwrap_or(info.nominal_range);
+                let inside = if lo < hi {
+                    (lo - 1e-9..=hi + 1e-9).contains(&value)
+                } else {
+                    value.is_finite()
+                };
+                if !inside {
+                    let unit = |x: f64| match info.kind {
+                        JointKind::Hinge => format!("{:.4} deg", x.to_degrees()),
+                        _ => format!("{x:.4} m"),
+                    };
+                    return Err(MjcfError::Invalid(format!(
+                        "{}: joint `{j}` = {v} is outside its range [{}, {}]",
+                        doc.label,
+                        unit(lo),
+                        unit(hi)
+                    )));
+                }
                 values.push((j.clone(), value));
             }
             edit::lock_joints(doc, &values, log)

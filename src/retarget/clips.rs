@@ -79,7 +79,7 @@ fn jobs(req: &Request, notes: &mut Vec<String>) -> Result<Vec<Job>, RetargetErro
     for motion in req.motions {
         let path = PathBuf::from(motion);
         if has_ext(motion, &["mot", "sto"]) {
-            let storage = opensim_convert::Storage::read(&path)?;
+            let storage = opensim_convert::Storage::read_finite(&path)?;
             if coordinate_map.is_none() {
                 coordinate_map = Some(match req.coordinates {
                     Some(p) => {

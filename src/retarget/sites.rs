@@ -166,6 +166,12 @@ pub fn read_marker_map(path: &Path) -> Result<BTreeMap<String, MarkerPlacement>,
     let from_osim = |osim: &Path, weight: f64| -> Result<BTreeMap<_, _>, RetargetError> {
         let markers =
             opensim_convert::read_markers(osim).map_err(|e| RetargetError::Data(e.to_string()))?;
+        if markers.is_empty() {
+            return Err(data_err(
+                osim,
+                "its MarkerSet places no marker (a model without markers cannot fit a .trc)",
+            ));
+        }
         Ok(markers
             .into_iter()
             .map(|m| {

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// A joint-angle channel's model coordinate.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct JointMap {
     pub coordinate: String,
     /// Multiplies the model's angle into the data's convention (+1 or -1).
@@ -20,6 +21,7 @@ fn one() -> f64 {
 
 /// The whole map.
 #[derive(Debug, Clone, PartialEq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct ChannelMap {
     #[serde(default)]
     pub emg: BTreeMap<String, Vec<String>>,

@@ -48,11 +48,47 @@ struct Style {
     sep: &'static str,
     end: &'static str,
     bold: fn(&str) -> String,
+    /// Makes a label (model, channel) literal text in the format.
+    escape: fn(&str) -> String,
+}
+
+/// Markdown: the characters that would end a cell or start emphasis or code.
+fn escape_markdown(s: &str) -> String {
+    s.chars().fold(String::new(), |mut o, c| {
+        if matches!(c, '\\' | '|' | '*' | '_' | '`' | '<' | '>' | '[' | ']') {
+            o.push('\\');
+        }
+        o.push(c);
+        o
+    })
+}
+
+/// LaTeX: its ten special characters.
+fn escape_latex(s: &str) -> String {
+    s.chars().fold(String::new(), |mut o, c| {
+        match c {
+            '&' | '%' | '$' | '#' | '_' | '{' | '}' => {
+                o.push('\\');
+                o.push(c);
+            }
+            '\\' => o.push_str("\\textbackslash{}"),
+            '~' => o.push_str("\\textasciitilde{}"),
+            '^' => o.push_str("\\textasciicircum{}"),
+            _ => o.push(c),
+        }
+        o
+    })
+}
+
+fn escape_html(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 fn line(out: &mut String, label: &str, cells: &[Cell], digits: usize, st: &Style) {
     let (br, bc) = best(cells);
-    let _ = write!(out, "{label}");
+    let _ = write!(out, "{}", (st.escape)(label));
     for (i, c) in cells.iter().enumerate() {
         let (r, p) = (fmt(c.rmse, digits), fmt(c.r, 2));
         let r = if br == Some(i) { (st.bold)(&r) } else { r };
@@ -85,6 +121,7 @@ fn body(t: &ScoreTable, out: &mut String, st: &Style, section: &dyn Fn(&mut Stri
 pub fn markdown(t: &ScoreTable) -> String {
     let mut out = String::from("| |");
     for m in &t.models {
+        let m = escape_markdown(m);
         let _ = write!(out, " {m} RMSE | {m} r |");
     }
     out.push_str("\n|---|");
@@ -94,6 +131,7 @@ pub fn markdown(t: &ScoreTable) -> String {
         sep: " | ",
         end: " |",
         bold: |s| format!("**{s}**"),
+        escape: escape_markdown,
     };
     let n = t.models.len();
     body(t, &mut out, &st, &|o: &mut String, title: &str| {
@@ -115,11 +153,7 @@ pub fn markdown(t: &ScoreTable) -> String {
 
 /// An HTML table in the paper's layout (for the report), best per row in bold.
 pub fn html(t: &ScoreTable) -> String {
-    let esc = |s: &str| {
-        s.replace('&', "&amp;")
-            .replace('<', "&lt;")
-            .replace('>', "&gt;")
-    };
+    let esc = escape_html;
     let mut out = String::from("<table>\n<thead><tr><th></th>");
     for m in &t.models {
         let _ = write!(out, "<th colspan=\"2\">{}</th>", esc(m));
@@ -131,6 +165,7 @@ pub fn html(t: &ScoreTable) -> String {
         sep: "</td><td>",
         end: "</td></tr>",
         bold: |s| format!("<b>{s}</b>"),
+        escape: escape_html,
     };
     let n = t.models.len();
     let mut inner = String::new();
@@ -146,9 +181,7 @@ pub fn html(t: &ScoreTable) -> String {
         if l.starts_with("<tr>") {
             let _ = writeln!(out, "{l}");
         } else {
-            // The channel label is the first field.
-            let (label, rest) = l.split_once("</td>").unwrap_or((l, ""));
-            let _ = writeln!(out, "<tr><td>{}</td>{rest}", esc(label));
+            let _ = writeln!(out, "<tr><td>{l}");
         }
     }
     out.push_str("</tbody>\n</table>\n");
@@ -157,11 +190,7 @@ pub fn html(t: &ScoreTable) -> String {
 
 /// LaTeX tabular in the paper's layout.
 pub fn latex(t: &ScoreTable) -> String {
-    let esc = |s: &str| {
-        s.replace('&', "\\&")
-            .replace('%', "\\%")
-            .replace('_', "\\_")
-    };
+    let esc = escape_latex;
     let mut out = format!(
         "\\begin{{tabular}}{{l{}}}\n\\hline\n",
         "cc".repeat(t.models.len())
@@ -178,6 +207,7 @@ pub fn latex(t: &ScoreTable) -> String {
         sep: " & ",
         end: " \\\\",
         bold: |s| format!("\\textbf{{{s}}}"),
+        escape: escape_latex,
     };
     let n = t.models.len();
     let mut inner = String::new();
@@ -188,17 +218,7 @@ pub fn latex(t: &ScoreTable) -> String {
             1 + 2 * n
         );
     });
-    for l in inner.lines() {
-        // Escape channel labels only (the first field).
-        match l.split_once(" & ") {
-            Some((label, rest)) if !l.starts_with('\\') => {
-                let _ = writeln!(out, "{} & {rest}", esc(label));
-            }
-            _ => {
-                let _ = writeln!(out, "{l}");
-            }
-        }
-    }
+    out.push_str(&inner);
     out.push_str("\\hline\n\\end{tabular}\n");
     out
 }
@@ -303,4 +323,21 @@ pub fn write_outputs(
         let _ = std::fs::remove_dir_all(&tmp);
     }
     result.map(|()| files.iter().map(|(f, _)| dir.join(f)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_are_literal_text_in_each_format() {
+        // LaTeX's ten special characters, each as LaTeX prints it literally.
+        assert_eq!(
+            escape_latex(r"a#b$c%d&e_f{g}h~i^j\k"),
+            r"a\#b\$c\%d\&e\_f\{g\}h\textasciitilde{}i\textasciicircum{}j\textbackslash{}k"
+        );
+        // A pipe would split a Markdown cell; stars and underscores would emphasise.
+        assert_eq!(escape_markdown("A|B*C_D"), r"A\|B\*C\_D");
+        assert_eq!(escape_html("<b>&"), "&lt;b&gt;&amp;");
+    }
 }

@@ -44,24 +44,33 @@ pub fn read_csv(path: &Path, label: &str, map: &ChannelMap) -> Result<Rollout, I
             }
         };
         let w = &mut cycles[k].1;
-        w.pct_gait.push(t.number(r, pct_c)?);
+        let bad = |message: String| IoError::Parse {
+            path: path.to_path_buf(),
+            line: r + 2,
+            message,
+        };
+        let pct = t.number(r, pct_c)?;
+        if !(0.0..=100.0).contains(&pct) {
+            return Err(bad(format!("column `pct_gait`: {pct:?} is outside 0..100")));
+        }
+        w.pct_gait.push(pct);
         for (c, name) in t.headers.iter().enumerate() {
             if c == bin_c || c == pct_c || Some(c) == cycle_c {
                 continue;
             }
             let v = t.number(r, c)?;
-            if !v.is_finite() {
-                return Err(IoError::Parse {
-                    path: path.to_path_buf(),
-                    line: r + 2,
-                    message: format!("column `{name}`: {v} is not finite"),
-                });
-            }
-            let v = if coordinates.contains(&name.as_str()) {
-                v.to_radians()
+            let joint = coordinates.contains(&name.as_str());
+            let (lo, hi, what) = if joint {
+                (-360.0, 360.0, "an angle in degrees")
             } else {
-                v
+                (0.0, 1.0, "an activation")
             };
+            if !(lo..=hi).contains(&v) {
+                return Err(bad(format!(
+                    "column `{name}`: {v:?} is not {what} ({lo}..{hi})"
+                )));
+            }
+            let v = if joint { v.to_radians() } else { v };
             w.series.entry(name.clone()).or_default().push(v);
         }
     }
@@ -128,6 +137,14 @@ pub enum SeriesError {
     NoCycle { path: String, found: usize },
     #[error("{path}: none of the mapped coordinates or muscles is a column")]
     NoColumns { path: String },
+    #[error("{path}: column `{column}` at t = {time} s: {value:?} is not {what}")]
+    OutOfRange {
+        path: String,
+        column: String,
+        time: f64,
+        value: f64,
+        what: &'static str,
+    },
 }
 
 /// The column holding a model output, in the naming conventions of OpenSim (`coord`,
@@ -173,7 +190,7 @@ pub fn read_storage(
     strikes: &[f64],
 ) -> Result<Rollout, SeriesError> {
     use crate::emg::gait::normalise_cycle;
-    let s = opensim_convert::Storage::read(path)?;
+    let s = opensim_convert::Storage::read_finite(path)?;
     let shown = path.display().to_string();
     let inside = crate::emg::gait::strikes_within(strikes, &s.time);
     if inside.len() < 2 {
@@ -204,6 +221,24 @@ pub fn read_storage(
         };
         let scale = if muscle { 1.0 } else { to_rad };
         let y: Vec<f64> = col.iter().map(|v| v * scale).collect();
+        // Activations in 0..1, angles within a turn either way (radians).
+        let (ok, what): (fn(f64) -> bool, _) = if muscle {
+            (|v| (0.0..=1.0).contains(&v), "an activation (0..1)")
+        } else {
+            (
+                |v| v.abs() <= std::f64::consts::TAU,
+                "an angle within one turn",
+            )
+        };
+        if let Some(k) = y.iter().position(|&v| !ok(v)) {
+            return Err(SeriesError::OutOfRange {
+                path: shown,
+                column: name,
+                time: s.time[k],
+                value: col[k],
+                what,
+            });
+        }
         let mut mean = [0.0; 101];
         let mut each = Vec::new();
         for pair in inside.windows(2) {

@@ -131,6 +131,24 @@ pub fn validate_muscles(
                 reported[r] - length[r],
             ));
     }
+    // A sweep that leaves muscles out would validate only the rest: it is the wrong file, or
+    // cut short.
+    let swept: BTreeSet<&str> = acc.keys().map(|(m, _)| m.as_str()).collect();
+    let missing: Vec<&str> = tendons
+        .keys()
+        .copied()
+        .filter(|m| only.is_none_or(|o| o.contains(m)) && !swept.contains(m))
+        .collect();
+    if !missing.is_empty() {
+        return Err(MjcfError::Invalid(format!(
+            "{}: the sweep has no rows for {} of the model's {} muscles ({}): not this model's \
+             sweep, or cut short",
+            reference.display(),
+            missing.len(),
+            tendons.len(),
+            missing.join(", ")
+        )));
+    }
     Ok(acc
         .into_iter()
         .map(|((muscle, coordinate), e)| {

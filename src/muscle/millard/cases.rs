@@ -12,18 +12,27 @@ use crate::io::{IoError, csv};
 use crate::muscle::MuscleError;
 
 /// The MTU length of a case: offset + amplitude sin(2 pi f t + phase).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct Sine {
     pub offset: f64,
     pub amplitude: f64,
     pub frequency_hz: f64,
     pub phase: f64,
+    /// The reference's labels (`"sine"`, the formula in words); not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub formula: Option<String>,
 }
 
 /// Excitation: linear between (t, u) points, constant outside.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct PiecewiseLinear {
     pub points: Vec<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
 }
 
 impl PiecewiseLinear {
@@ -46,13 +55,17 @@ impl PiecewiseLinear {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct Initial {
     pub activation: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// A dynamic case (`dynNN.json`).
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct DynamicCase {
     pub muscle: String,
     pub max_isometric_force: f64,
@@ -72,7 +85,18 @@ pub struct DynamicCase {
     /// Output interval (s); the reference reports every 1 ms.
     #[serde(default = "millisecond")]
     pub output_interval: f64,
+    /// What the OpenSim reference ran with and took; kept as the reference's, not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub integrator_accuracy: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub opensim_wall_s: Option<f64>,
 }
+
+/// Bounds on a case's size: an hour of simulated time, 10^7 output rows, and MTU length
+/// oscillations up to 100 Hz (a muscle's path is moved by joints, far below that).
+const MAX_DURATION_S: f64 = 3600.0;
+const MAX_ROWS: f64 = 1e7;
+const MAX_FREQUENCY_HZ: f64 = 100.0;
 
 fn one() -> f64 {
     1.0
@@ -179,13 +203,72 @@ impl DynamicCase {
             path: path.display().to_string(),
             message: message.to_owned(),
         };
-        if case.excitation.points.is_empty() {
-            return Err(bad("excitation has no points"));
-        }
-        if !(case.duration > 0.0 && case.output_interval > 0.0) {
-            return Err(bad("duration and output_interval must be positive"));
-        }
+        case.validate().map_err(|m| bad(&m))?;
         Ok(case)
+    }
+
+    /// Finite numbers in physical ranges, and a run whose size is bounded before anything is
+    /// allocated or integrated.
+    fn validate(&self) -> Result<(), String> {
+        let p = &self.excitation.points;
+        if p.is_empty() {
+            return Err("excitation has no points".into());
+        }
+        if let Some(k) = p
+            .iter()
+            .position(|[t, u]| !t.is_finite() || !(0.0..=1.0).contains(u))
+        {
+            return Err(format!(
+                "excitation.points[{k}] = {:?}: needs a finite time and an excitation in [0, 1]",
+                p[k]
+            ));
+        }
+        if let Some(k) = (1..p.len()).find(|&k| p[k][0] < p[k - 1][0]) {
+            return Err(format!("excitation.points[{k}]: times must not decrease"));
+        }
+        if self.mtu_length.kind.as_deref().is_some_and(|k| k != "sine") {
+            return Err("mtu_length.kind: only \"sine\" is simulated".into());
+        }
+        if self
+            .excitation
+            .kind
+            .as_deref()
+            .is_some_and(|k| k != "piecewise_linear")
+        {
+            return Err("excitation.kind: only \"piecewise_linear\" is simulated".into());
+        }
+        let s = &self.mtu_length;
+        for (name, v) in [
+            ("mtu_length.offset", s.offset),
+            ("mtu_length.amplitude", s.amplitude),
+            ("mtu_length.frequency_hz", s.frequency_hz),
+            ("mtu_length.phase", s.phase),
+            ("initial.activation", self.initial.activation),
+        ] {
+            if !v.is_finite() {
+                return Err(format!("{name} = {v} is not a finite number"));
+            }
+        }
+        if !(0.0..=MAX_FREQUENCY_HZ).contains(&s.frequency_hz) {
+            return Err(format!(
+                "mtu_length.frequency_hz = {} is outside [0, {MAX_FREQUENCY_HZ}] Hz",
+                s.frequency_hz
+            ));
+        }
+        if !(self.duration > 0.0 && self.duration <= MAX_DURATION_S) {
+            return Err(format!(
+                "duration = {} s must be positive and at most {MAX_DURATION_S} s",
+                self.duration
+            ));
+        }
+        let rows = self.duration / self.output_interval;
+        if !(self.output_interval > 0.0 && rows <= MAX_ROWS) {
+            return Err(format!(
+                "output_interval = {} s gives {rows:.3e} rows over {} s; at most {MAX_ROWS:.0e}",
+                self.output_interval, self.duration
+            ));
+        }
+        Ok(())
     }
 
     /// The muscle of this case.
