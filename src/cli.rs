@@ -1,6 +1,10 @@
 //! What the binaries share: one-line errors and exit codes.
 
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+
+/// Set by the SIGINT/SIGTERM handler before it removes the staged outputs.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// Runs a binary's body and turns an error into one line on stderr (`error: ...` with its chain
 /// of causes, no backtrace) and exit code 1. A closed stdout (`| head`) ends the program quietly,
@@ -11,7 +15,20 @@ pub fn run(body: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    match body() {
+    // SIGINT and SIGTERM remove what was being written (staged files and folders) and exit
+    // 130, as an interrupted shell command does; nothing half-written is left behind.
+    let _ = ctrlc::set_handler(|| {
+        INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
+        crate::io::remove_staging_and_exit(130);
+    });
+    let result = body();
+    if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+        // The body failed because the handler took its staging away: the handler exits.
+        loop {
+            std::thread::park();
+        }
+    }
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // The chain of causes, each once: typed errors often quote their source already.

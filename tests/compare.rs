@@ -79,7 +79,7 @@ fn falisse2019_walks_its_own_angles_and_scores_its_emg() {
     let o = Options {
         dataset: "falisse2019".into(),
         models: vec!["mm240-2d".into()],
-        pipelines: vec![Pipeline::Rigid],
+        pipelines: Some(vec![Pipeline::Rigid]),
         cycles: 2,
         out: dir.path().join("falisse"),
         ..Options::default()

@@ -348,3 +348,65 @@ fn emg_settings_that_cannot_hold_are_refused_naming_the_item() {
         "{e}"
     );
 }
+
+#[test]
+fn an_interrupt_mid_write_leaves_the_outputs_whole_or_absent() {
+    let dir = tempfile::tempdir().unwrap();
+    // A synthetic rollout (named so): one cycle of Rectus Femoris for the Free bin.
+    let rollout = dir.path().join("synthetic_rollout.csv");
+    let mut text = String::from("bin,pct_gait,recfem_r\n");
+    for p in 0..=100 {
+        let a = 0.3 + 0.2 * (p as f64 / 100.0 * std::f64::consts::TAU).sin();
+        text.push_str(&format!("Free,{p},{a:.4}\n"));
+    }
+    std::fs::write(&rollout, text).unwrap();
+    let work = dir.path().join("runs");
+    std::fs::create_dir(&work).unwrap();
+    let command = |out: &Path| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_compare"));
+        c.args(["score", "--human", "schwartz2008", "--model"])
+            .arg(&rollout)
+            .arg("--out")
+            .arg(out)
+            .stderr(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null());
+        c
+    };
+    // One whole run times it (most of it rendering and writing figures); SIGINT then lands
+    // at 48 delays spread over that time.
+    let started = std::time::Instant::now();
+    assert!(
+        command(&dir.path().join("whole"))
+            .status()
+            .unwrap()
+            .success()
+    );
+    let whole = started.elapsed();
+    for k in 0..48 {
+        let out = work.join(format!("out{k}"));
+        let mut child = command(&out).spawn().unwrap();
+        std::thread::sleep(whole.mul_f64(k as f64 / 48.0));
+        // SAFETY: kill(2) on our own child's pid, which `wait` below has not reaped yet.
+        unsafe {
+            libc::kill(child.id() as i32, libc::SIGINT);
+        }
+        let status = child.wait().unwrap();
+        // Either it finished (every file there) or it was interrupted (nothing there).
+        if out.exists() {
+            assert!(out.join("report.html").is_file(), "delay {k}: {status:?}");
+        } else {
+            // 130 from the handler; killed by the signal itself before the handler was set.
+            use std::os::unix::process::ExitStatusExt;
+            assert!(
+                status.code() == Some(130) || status.signal() == Some(libc::SIGINT),
+                "delay {k}: {status:?}"
+            );
+        }
+    }
+    let left: Vec<String> = std::fs::read_dir(&work)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "staging left behind: {left:?}");
+}

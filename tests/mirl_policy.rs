@@ -152,7 +152,7 @@ fn compare_runs_a_policy_as_a_pipeline() {
         let spec = PolicySpec::resolve(&fixture(file), actions, false).unwrap();
         let options = Options {
             models: vec!["mm240-2d".into()],
-            pipelines: vec![Pipeline::Rigid],
+            pipelines: Some(vec![Pipeline::Rigid]),
             bins: Some(vec!["Free".into()]),
             cycles: 2,
             out: dir.path().join(file),
@@ -285,7 +285,7 @@ fn an_elastic_policy_drives_the_millard_muscles() {
     let dir = tempfile::tempdir().unwrap();
     let options = Options {
         models: vec!["mm240-2d".into()],
-        pipelines: vec![],
+        pipelines: Some(vec![]),
         bins: Some(vec!["Free".into()]),
         cycles: 2,
         out: dir.path().join("out"),

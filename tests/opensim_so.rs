@@ -67,7 +67,7 @@ fn run_so(
     let options = Options {
         dataset: dataset.display().to_string(),
         models: vec![osim.display().to_string()],
-        pipelines: vec![Pipeline::OpenSimSo],
+        pipelines: Some(vec![Pipeline::OpenSimSo]),
         out: out.clone(),
         ..Options::default()
     };

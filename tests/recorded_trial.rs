@@ -61,7 +61,7 @@ fn refused(dir: &Path, toml: &Path) -> String {
     let o = Options {
         dataset: toml.display().to_string(),
         models: vec!["mm240-2d".into()],
-        pipelines: vec![Pipeline::Rigid],
+        pipelines: Some(vec![Pipeline::Rigid]),
         out: out.clone(),
         ..Options::default()
     };
@@ -162,7 +162,7 @@ fn a_recorded_trial_runs_as_recorded_and_writes_opensim_storage_per_trial() {
     let o = Options {
         dataset: toml.display().to_string(),
         models: vec!["mm240-2d".into()],
-        pipelines: vec![Pipeline::Rigid],
+        pipelines: Some(vec![Pipeline::Rigid]),
         out: out.clone(),
         ..Options::default()
     };
@@ -218,7 +218,7 @@ fn track_applies_the_measured_loads_and_follows_the_recorded_ik() {
     let o = Options {
         dataset: toml.display().to_string(),
         models: vec!["mm240-2d".into()],
-        pipelines: vec![Pipeline::Rigid],
+        pipelines: Some(vec![Pipeline::Rigid]),
         mode: benchmark::Mode::Track,
         out: out.clone(),
         ..Options::default()

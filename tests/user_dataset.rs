@@ -193,7 +193,7 @@ fn compare_on_sagittal_angles(dir: &Path, head: &str) -> musclebench::benchmark:
     let o = Options {
         dataset: toml.display().to_string(),
         models: vec!["mm240-2d".into()],
-        pipelines: vec![Pipeline::Rigid],
+        pipelines: Some(vec![Pipeline::Rigid]),
         cycles: 2,
         out: dir.join("out"),
         ..Options::default()

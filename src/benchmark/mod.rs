@@ -55,9 +55,9 @@ impl Mode {
 pub struct Options {
     pub dataset: String,
     pub models: Vec<String>,
-    /// Empty: the data set's default (rigid and elastic; with recorded trials also
-    /// opensim-so).
-    pub pipelines: Vec<Pipeline>,
+    /// None: the data set's default (rigid and elastic; with recorded trials also
+    /// opensim-so). Some(empty) runs only `policies`.
+    pub pipelines: Option<Vec<Pipeline>>,
     pub mode: Mode,
     /// Source model the data set's walk is posed on.
     pub source: String,
@@ -76,7 +76,7 @@ impl Default for Options {
         Options {
             dataset: "schwartz2008".into(),
             models: vec!["mm240-2d".into(), "mm240-3d".into()],
-            pipelines: vec![Pipeline::Rigid, Pipeline::Elastic],
+            pipelines: None,
             mode: Mode::Inverse,
             source: "mm240-3d".into(),
             cycles: 3,
@@ -172,8 +172,8 @@ enum Motion {
 
 /// The pipelines of the run: as asked, or the data set's default.
 fn pipelines(options: &Options, inputs: &Inputs) -> Vec<Pipeline> {
-    if !options.pipelines.is_empty() {
-        return options.pipelines.clone();
+    if let Some(p) = &options.pipelines {
+        return p.clone();
     }
     let mut p = vec![Pipeline::Rigid, Pipeline::Elastic];
     if inputs.user.as_ref().is_some_and(|u| !u.recorded.is_empty()) {
@@ -460,7 +460,9 @@ fn assemble<'o>(
         out.notes
             .extend(run.notes.iter().map(|n| format!("{name}: {n}")));
     }
-    let mut add = |l: String, bin: &str, w: Waveforms| {
+    // Every job gets its column, even one with no complete cycle (a policy that fell): the
+    // table then reads "-" there and warns.
+    let mut add = |l: String, bin: &str, w: Option<Waveforms>| {
         if !rollouts.contains_key(&l) {
             order.push(l.clone());
         }
@@ -468,6 +470,7 @@ fn assemble<'o>(
             label: l,
             bins: BTreeMap::new(),
         });
+        let Some(w) = w else { return };
         let merged = match entry.bins.remove(bin) {
             Some(old) => recorded::merge(old, w),
             None => w,
@@ -480,9 +483,7 @@ fn assemble<'o>(
                 let ((m, b), reference) = &walks[w];
                 let bin = &inputs.walked[*b].name;
                 let l = label(&models[*m].1, job_name(job));
-                if let Some(wf) = waveforms(reference, result, map) {
-                    add(l, bin, wf);
-                }
+                add(l, bin, waveforms(reference, result, map));
                 let mut d = diagnostics(&models[*m].0, job_name(job), bin, reference, result);
                 d.kind = "walked";
                 out.diagnostics.push(d);
@@ -496,9 +497,11 @@ fn assemble<'o>(
                 let trial = &user.recorded[run.trial];
                 let model = &models[run.model];
                 let l = label(&model.1, job_name(job));
-                if let Some(wf) = recorded::waveforms(trial, &run.reference, result, map) {
-                    add(l.clone(), &trial.bin, wf);
-                }
+                add(
+                    l.clone(),
+                    &trial.bin,
+                    recorded::waveforms(trial, &run.reference, result, map),
+                );
                 let mut d =
                     diagnostics(&model.0, job_name(job), &trial.bin, &run.reference, result);
                 d.kind = "recorded";

@@ -159,6 +159,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
             })
         })
         .collect::<Result<Vec<_>>>()?;
+    let pipelines = (!pipelines.is_empty()).then_some(pipelines);
     if a.cycles < 2 {
         bail!(
             "--cycles {}: need at least 2 (the first one lets activation settle)",

@@ -30,6 +30,21 @@ pub struct C3dFile {
     pub analog: Vec<Vec<f64>>,
 }
 
+/// `c3dio`'s reader, whose panics on some malformed files (a capacity overflow from a
+/// corrupt parameter section, found by `cargo bench --bench fuzz`) become errors. The panic
+/// hook is silenced meanwhile so the user sees one line, not a panic message.
+fn load_guarded(path: &Path) -> Result<c3dio::C3d, String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let loaded = std::panic::catch_unwind(|| c3dio::C3d::load_path(path.to_path_buf()));
+    std::panic::set_hook(hook);
+    match loaded {
+        Ok(Ok(c)) => Ok(c),
+        Ok(Err(e)) => Err(format!("{e:?}")),
+        Err(_) => Err("its header or parameters are corrupt (the reader gave up)".into()),
+    }
+}
+
 impl C3dFile {
     /// Reads a C3D file.
     pub fn read(path: &Path) -> Result<C3dFile, IoError> {
@@ -44,8 +59,7 @@ impl C3dFile {
                 source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
             });
         }
-        let c = c3dio::C3d::load_path(path.to_path_buf())
-            .map_err(|e| parse(format!("not a readable C3D file: {e:?}")))?;
+        let c = load_guarded(path).map_err(|e| parse(format!("not a readable C3D file: {e}")))?;
         let p = &c.points;
         let units: String = p
             .units

@@ -37,6 +37,17 @@ pub enum IoError {
 /// Writes `bytes` to `path` atomically (temporary sibling, then rename). Refuses to replace an
 /// existing file unless `overwrite`.
 pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), IoError> {
+    with_staging_lock(|held| write_atomic_held(held, path, bytes, overwrite))
+}
+
+/// [`write_atomic`] inside [`with_staging_lock`]: an interrupt waits until the file is in
+/// place, or finds it staged.
+pub(crate) fn write_atomic_held(
+    held: &mut Vec<PathBuf>,
+    path: &Path,
+    bytes: &[u8],
+    overwrite: bool,
+) -> Result<(), IoError> {
     use std::io::Write;
     if !overwrite && path.exists() {
         return Err(IoError::Exists(path.to_path_buf()));
@@ -50,13 +61,43 @@ pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), Io
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    held.push(tmp.clone());
     let result = std::fs::File::create(&tmp)
         .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
         .and_then(|()| std::fs::rename(&tmp, path));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
+    held.retain(|p| *p != tmp);
     result.map_err(io)
+}
+
+/// What a command has begun to write and not yet renamed into place (files or folders):
+/// an interrupt removes them ([`remove_staging`]).
+static STAGING: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn staging() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    STAGING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Runs `f`, which changes what is staged (creates staging files and folders, writes into
+/// them, renames them into place), with the interrupt held off: an interrupt then finds every
+/// output either staged, and removes it, or in place. `f` gets the registry of staging paths.
+pub fn with_staging_lock<R>(f: impl FnOnce(&mut Vec<PathBuf>) -> R) -> R {
+    let mut held = staging();
+    f(&mut held)
+}
+
+/// Removes every registered staging path with its contents and exits with `code`, the lock
+/// held to the end so that nothing is staged after the removal. For the SIGINT/SIGTERM
+/// handler (`cli::run`).
+pub fn remove_staging_and_exit(code: i32) -> ! {
+    let held = staging();
+    for p in held.iter() {
+        let _ = std::fs::remove_dir_all(p).or_else(|_| std::fs::remove_file(p));
+    }
+    eprintln!("interrupted: removed {} unfinished output(s)", held.len());
+    std::process::exit(code)
 }
 
 /// Files one command writes together: each is written to a staging name beside its
@@ -96,6 +137,7 @@ impl Staged {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
             let staging = dest.with_file_name(format!(".{name}.staged-{}", std::process::id()));
+            with_staging_lock(|held| held.push(staging.clone()));
             files.push((staging, dest.to_path_buf()));
         }
         Ok(Staged {
@@ -115,12 +157,15 @@ impl Staged {
 
     /// Renames every staged file into place.
     pub fn commit(mut self) -> Result<(), IoError> {
-        for (staging, dest) in &self.files {
-            std::fs::rename(staging, dest).map_err(|source| IoError::Io {
-                path: dest.clone(),
-                source,
-            })?;
-        }
+        with_staging_lock(|_| {
+            for (staging, dest) in &self.files {
+                std::fs::rename(staging, dest).map_err(|source| IoError::Io {
+                    path: dest.clone(),
+                    source,
+                })?;
+            }
+            Ok::<(), IoError>(())
+        })?;
         self.committed = true;
         Ok(())
     }
@@ -128,10 +173,13 @@ impl Staged {
 
 impl Drop for Staged {
     fn drop(&mut self) {
-        if !self.committed {
+        with_staging_lock(|held| {
             for (staging, _) in &self.files {
-                let _ = std::fs::remove_file(staging);
+                if !self.committed {
+                    let _ = std::fs::remove_file(staging);
+                }
+                held.retain(|p| p != staging);
             }
-        }
+        });
     }
 }

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::table::{Cell, Kind, Row, ScoreTable};
-use crate::io::{IoError, write_atomic};
+use crate::io::{IoError, with_staging_lock, write_atomic_held};
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(
@@ -293,7 +293,12 @@ pub fn write_outputs(
         .unwrap_or_default();
     let tmp = dir.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    // Every change to the staging folder is made under the staging lock, so an interrupt
+    // removes the folder whole (`io::with_staging_lock`).
+    with_staging_lock(|held| {
+        held.push(tmp.clone());
+        std::fs::create_dir_all(&tmp).map_err(io(&tmp))
+    })?;
     let mut files: Vec<(String, Vec<u8>)> = vec![
         (
             "results.json".into(),
@@ -309,18 +314,27 @@ pub fn write_outputs(
     let result = (|| {
         for (f, text) in &files {
             let path = tmp.join(f);
-            if let Some(parent) = path.parent() {
-                std::fs::create_dir_all(parent).map_err(io(parent))?;
+            with_staging_lock(|held| {
+                if let Some(parent) = path.parent() {
+                    std::fs::create_dir_all(parent).map_err(io(parent))?;
+                }
+                write_atomic_held(held, &path, text, false)
+            })?;
+        }
+        with_staging_lock(|held| {
+            if dir.exists() {
+                std::fs::remove_dir_all(dir).map_err(io(dir))?;
             }
-            write_atomic(&path, text, false)?;
-        }
-        if dir.exists() {
-            std::fs::remove_dir_all(dir).map_err(io(dir))?;
-        }
-        std::fs::rename(&tmp, dir).map_err(io(dir))
+            std::fs::rename(&tmp, dir).map_err(io(dir))?;
+            held.retain(|p| *p != tmp);
+            Ok(())
+        })
     })();
     if result.is_err() {
-        let _ = std::fs::remove_dir_all(&tmp);
+        with_staging_lock(|held| {
+            let _ = std::fs::remove_dir_all(&tmp);
+            held.retain(|p| *p != tmp);
+        });
     }
     result.map(|()| files.iter().map(|(f, _)| dir.join(f)).collect())
 }

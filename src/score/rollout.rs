@@ -27,6 +27,7 @@ pub fn read_csv(path: &Path, label: &str, map: &ChannelMap) -> Result<Rollout, I
     let (bin_c, pct_c) = (t.column_index("bin")?, t.column_index("pct_gait")?);
     let cycle_c = t.headers.iter().position(|h| h == "cycle");
     let coordinates: Vec<&str> = map.joints.values().map(|j| j.coordinate.as_str()).collect();
+    let muscles: Vec<&str> = map.emg.values().flatten().map(String::as_str).collect();
     // bin -> cycles in file order (one unlabelled cycle without a `cycle` column).
     let mut bins: BTreeMap<String, Vec<(String, CsvCycle)>> = BTreeMap::new();
     for r in 0..t.rows.len() {
@@ -60,10 +61,12 @@ pub fn read_csv(path: &Path, label: &str, map: &ChannelMap) -> Result<Rollout, I
             }
             let v = t.number(r, c)?;
             let joint = coordinates.contains(&name.as_str());
-            let (lo, hi, what) = if joint {
-                (-360.0, 360.0, "an angle in degrees")
-            } else {
+            // A mapped muscle's activation lies in 0..1; any other column is an angle in
+            // degrees or an activation.
+            let (lo, hi, what) = if muscles.contains(&name.as_str()) {
                 (0.0, 1.0, "an activation")
+            } else {
+                (-360.0, 360.0, "an angle in degrees or an activation")
             };
             if !(lo..=hi).contains(&v) {
                 return Err(bad(format!(
