@@ -8,4 +8,5 @@ pub mod envelope;
 pub mod filter;
 pub mod gait;
 pub mod opensim_filter;
+mod trial_checks;
 mod trial_files;

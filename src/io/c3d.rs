@@ -36,13 +36,12 @@ pub struct C3dFile {
 fn load_guarded(path: &Path) -> Result<c3dio::C3d, String> {
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
-    let loaded = std::panic::catch_unwind(|| c3dio::C3d::load_path(path.to_path_buf()));
+    let loaded = std::panic::catch_unwind(|| {
+        c3dio::C3d::load_path(path.to_path_buf()).map_err(|e| format!("{e:?}"))
+    });
     std::panic::set_hook(hook);
-    match loaded {
-        Ok(Ok(c)) => Ok(c),
-        Ok(Err(e)) => Err(format!("{e:?}")),
-        Err(_) => Err("its header or parameters are corrupt (the reader gave up)".into()),
-    }
+    loaded
+        .unwrap_or_else(|_| Err("its header or parameters are corrupt (the reader gave up)".into()))
 }
 
 impl C3dFile {
