@@ -262,6 +262,19 @@ fn reward_files_override_terms_and_name_their_mistakes() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("bad.toml") && e.contains("position"), "{e}");
+    // A misspelt section would leave the defaults in force without a word.
+    let typo = dir.path().join("typo.toml");
+    std::fs::write(
+        &typo,
+        "[hyfydy_il]
+velocity = { beta = 1.0, weight = 0.6 }
+",
+    )
+    .unwrap();
+    let e = RewardConfig::read(&typo, RewardKind::HyfydyIl)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("typo.toml") && e.contains("[hyfydy_il]"), "{e}");
 }
 
 /// A trajectory `.npz` of one model read onto another: refused, naming the file and the first

@@ -1,178 +1,31 @@
-//! Feature `rl`: PPO and SAC learn to track. On a synthetic planar leg (tests/data, six muscles, a
-//! fixed pelvis) following the hip and knee flexion of Schwartz et al. (2008)'s free-speed
-//! walk, a trained policy's joint tracking error must fall below half of a random policy's,
-//! measured in the same test, and below 0.1 rad RMS, within 400 updates (410 k steps).
+//! Feature `rl`: a PPO policy trained briefly on the synthetic planar leg (tests/mirl_leg)
+//! exports to TorchScript that computes what the trained networks compute, from raw
+//! observations, and its checkpoint restores them exactly. Whether PPO and SAC learn to
+//! track is `cargo bench --features rl --bench mirl_learns` (minutes of training).
 #![cfg(feature = "rl")]
 
-use std::collections::BTreeMap;
+mod mirl_leg;
+
 use std::sync::Arc;
 
-use musclebench::io::schwartz2008;
-use musclebench::mirl::env::SplitMix;
-use musclebench::mirl::ppo::{Ppo, PpoConfig, UpdateStats};
+use mirl_leg::{Learner, TORCH, leg};
+use musclebench::mirl::VecEnv;
+use musclebench::mirl::ppo::{Ppo, PpoConfig};
 use musclebench::mirl::rollout::LoadedPolicy;
-use musclebench::mirl::sac::{Sac, SacConfig};
-use musclebench::mirl::{EnvOptions, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv};
-use musclebench::retarget::Reference;
-use musclebench::retarget::walk::Periodic;
-use musclebench::sim::Model;
-
-const CYCLE: usize = 100;
-
-/// Torch's random generator and thread count are global: the two trainings run one at a time,
-/// so each repeats bit for bit.
-static TORCH: std::sync::Mutex<()> = std::sync::Mutex::new(());
-/// The tracking bound (rad RMS over the hip and knee), about 5.7 degrees.
-const BOUND: f64 = 0.1;
-
-/// Two cycles of the recorded hip and knee flexion (Schwartz 2008, "Free" bin means) at 100
-/// frames per 1.1 s stride, on the leg model.
-fn leg_reference() -> Reference {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/synthetic_planar_leg.xml"
-    );
-    let model = Model::from_file(path).unwrap();
-    let data = schwartz2008::load().unwrap();
-    let bin = data.bins.iter().find(|b| b.name == "Free").unwrap();
-    let hip = Periodic::fit(&bin.angles["Hip Flex/Extension"]);
-    let knee = Periodic::fit(&bin.angles["Knee Flex/Extension"]);
-    let stride = 1.1;
-    let fps = CYCLE as f64 / stride;
-    let at = |k: usize| {
-        let p = (k % CYCLE) as f64 / CYCLE as f64;
-        vec![hip.at(p), knee.at(p).max(0.0)]
-    };
-    let frames = 2 * CYCLE;
-    let qpos: Vec<Vec<f64>> = (0..frames).map(at).collect();
-    let diff = |k: usize, d: usize| {
-        let (a, b) = (at(k + CYCLE - 1), at(k + 1));
-        (b[d] - a[d]) * fps / 2.0
-    };
-    let qvel: Vec<Vec<f64>> = (0..frames).map(|k| vec![diff(k, 0), diff(k, 1)]).collect();
-    Reference {
-        model,
-        fps,
-        cycle_frames: CYCLE,
-        qacc: vec![vec![0.0; 2]; frames],
-        qpos,
-        qvel,
-        speed: 0.0,
-        stride_time: stride,
-        site_rmse: BTreeMap::new(),
-        fit_site_rmse: 0.0,
-        ground_error: (0.0, 0.0),
-        fit_seconds_per_frame: 0.0,
-        start: 0.0,
-        lab: None,
-    }
-}
-
-/// Mean over whole-reference episodes (from frames 0, 50, 100) of the RMS joint error (rad).
-fn tracking_error(shared: &Arc<Shared>, policy: &mut dyn FnMut(&[f64], &mut [f64])) -> f64 {
-    let mut env = ImitationEnv::new(Arc::clone(shared), 11);
-    let (mut obs, mut u) = (vec![0.0; shared.obs_size], vec![0.0; shared.muscles.len()]);
-    let (mut sum, mut n) = (0.0, 0usize);
-    for start in [0, 50, 100] {
-        env.reset_at(start, &mut obs).unwrap();
-        loop {
-            policy(&obs, &mut u);
-            let info = env.step(&u, &mut obs).unwrap();
-            assert!(!info.non_finite);
-            sum += info.joint_rms * info.joint_rms;
-            n += 1;
-            if info.terminated || info.truncated {
-                break;
-            }
-        }
-    }
-    (sum / n as f64).sqrt()
-}
-
-/// A learner under test.
-trait Learner {
-    fn update(&mut self, env: &mut VecEnv) -> UpdateStats;
-    fn act(&self, obs: &[f64], out: &mut [f64]);
-}
-
-impl Learner for Ppo {
-    fn update(&mut self, env: &mut VecEnv) -> UpdateStats {
-        Ppo::update(self, env).unwrap()
-    }
-    fn act(&self, obs: &[f64], out: &mut [f64]) {
-        Ppo::act(self, obs, out)
-    }
-}
-
-impl Learner for Sac {
-    fn update(&mut self, env: &mut VecEnv) -> UpdateStats {
-        Sac::update(self, env).unwrap()
-    }
-    fn act(&self, obs: &[f64], out: &mut [f64]) {
-        Sac::act(self, obs, out)
-    }
-}
-
-/// The leg's environments, and a random policy's tracking error on them.
-fn leg() -> (Arc<Shared>, f64) {
-    let options = EnvOptions::new(RewardConfig::paper(RewardKind::MuscleMimic));
-    let shared = Shared::new(leg_reference(), None, options).unwrap();
-    let mut g = SplitMix(5);
-    let random = tracking_error(&shared, &mut |_, u| {
-        u.iter_mut()
-            .for_each(|x| *x = (g.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-    });
-    (shared, random)
-}
-
-/// Trains for at most `updates`, checking the deterministic policy every `every` updates
-/// (the run is deterministic: seeded, one torch thread), and stops once it is under the
-/// bound; asserts the best policy seen is.
-fn train_until_bound(
-    name: &str,
-    shared: &Arc<Shared>,
-    random: f64,
-    learner: &mut dyn Learner,
-    env: &mut VecEnv,
-    updates: usize,
-    every: usize,
-) {
-    let started = std::time::Instant::now();
-    let mut best = f64::INFINITY;
-    for _ in 0..updates {
-        let s = learner.update(env);
-        assert_eq!(s.non_finite_episodes, 0);
-        if s.update.is_multiple_of(every) {
-            let now = tracking_error(shared, &mut |o, u| learner.act(o, u));
-            best = best.min(now);
-            eprintln!(
-                "{name} update {} steps {} joint rms {now:.3} (random {random:.3}) {:.0} s",
-                s.update,
-                s.env_steps,
-                started.elapsed().as_secs_f64()
-            );
-            if best < BOUND && best < 0.5 * random {
-                break;
-            }
-        }
-    }
-    assert!(
-        best < BOUND && best < 0.5 * random,
-        "{name}: {best:.3} rad RMS against random {random:.3}"
-    );
-}
 
 #[test]
-fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
+fn a_trained_ppo_policy_exports_and_restores_what_it_computes() {
     let _torch = TORCH.lock().unwrap_or_else(|e| e.into_inner());
-    let (shared, random) = leg();
-    let mut env = VecEnv::new(Arc::clone(&shared), 16, 1).unwrap();
+    let (shared, _) = leg();
+    let mut env = VecEnv::new(Arc::clone(&shared), 4, 1).unwrap();
     let config = PpoConfig {
-        steps_per_env: 64,
+        steps_per_env: 32,
         ..PpoConfig::default()
     };
     let mut ppo = Ppo::new(env.obs_size, env.action_size, config).unwrap();
-    train_until_bound("PPO", &shared, random, &mut ppo, &mut env, 400, 20);
+    for _ in 0..3 {
+        Learner::update(&mut ppo, &mut env);
+    }
 
     // The TorchScript export computes what the trained networks compute, from raw
     // observations; a saved checkpoint restores them exactly.
@@ -208,14 +61,4 @@ fn ppo_learns_to_track_a_recorded_hip_and_knee_cycle() {
     );
     std::fs::write(&weights, b"not a checkpoint").unwrap();
     assert!(restored.net.load(&weights).is_err());
-}
-
-#[test]
-fn sac_learns_to_track_a_recorded_hip_and_knee_cycle() {
-    let _torch = TORCH.lock().unwrap_or_else(|e| e.into_inner());
-    let (shared, random) = leg();
-    let mut env = VecEnv::new(Arc::clone(&shared), 8, 1).unwrap();
-    let mut sac = Sac::new(env.obs_size, env.action_size, SacConfig::default()).unwrap();
-    // 8 environments x 8 steps and 32 gradient steps per update.
-    train_until_bound("SAC", &shared, random, &mut sac, &mut env, 1500, 100);
 }

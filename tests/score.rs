@@ -78,7 +78,8 @@ fn copies_score_zero_and_offsets_score_their_offset() {
         dir.path().join("synthetic_shifted.csv"),
     );
     synthetic_rollout(&exact, 0.0, 0.0);
-    synthetic_rollout(&shifted, 0.1, 5.0);
+    // Activations stay in 0..1: every channel's minimum is above 4% of its peak.
+    synthetic_rollout(&shifted, -0.04, 5.0);
     let out = dir.path().join("scores");
     let (t, files) =
         musclebench::score::score_files("schwartz2008", &[exact, shifted], None, None, &out, false)
@@ -124,7 +125,7 @@ fn copies_score_zero_and_offsets_score_their_offset() {
         let want = if row.kind == musclebench::score::table::Kind::Joint {
             5.0
         } else {
-            0.1
+            0.04
         };
         assert!(
             (b.rmse.unwrap() - want).abs() < 1e-9,
@@ -134,7 +135,7 @@ fn copies_score_zero_and_offsets_score_their_offset() {
         );
         assert!((b.r.unwrap() - 1.0).abs() < 1e-12);
     }
-    assert!((t.pooled_muscles[1].rmse.unwrap() - 0.1).abs() < 1e-9);
+    assert!((t.pooled_muscles[1].rmse.unwrap() - 0.04).abs() < 1e-9);
     assert!((t.pooled_joints[1].rmse.unwrap() - 5.0).abs() < 1e-9);
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
     assert!(
@@ -350,24 +351,27 @@ fn the_report_renders_in_headless_chromium_with_its_figures() {
 
 #[test]
 fn csv_cycles_give_their_mean_and_bootstrap_intervals_in_closed_form() {
-    // Two cycles in the Free bin, the human means plus and minus (0.1, 4 deg): their mean is
-    // the human's (RMSE 0). Resampling two cycles gives their mean (RMSE 0) or one of them
-    // twice (RMSE = the offset), each with probability 1/2, so the 95% interval is [0, offset];
-    // a constant offset keeps the shape, so r is 1 throughout.
+    // Two cycles in the Free bin: the human means, and the means less (0.04, 8 deg)
+    // (activations stay in 0..1: every channel's minimum is above 4% of its peak). Their mean
+    // is offset by half that (RMSE 0.02, 4 deg). Resampling two cycles gives the first twice
+    // (RMSE 0, probability 1/4), the second twice (0.04, 8 deg; 1/4) or both (the mean; 1/2),
+    // so the 95% interval is [0, 0.04] ([0, 8] deg); constant offsets keep the shape, so r is
+    // 1 throughout.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("synthetic_two_cycles.csv");
-    write_synthetic(&path, &[(0.1, 4.0), (-0.1, -4.0)], Some("Free"));
+    write_synthetic(&path, &[(0.0, 0.0), (-0.04, -8.0)], Some("Free"));
     let out = dir.path().join("scores");
     let (t, _) =
         musclebench::score::score_files("schwartz2008", &[path], None, None, &out, false).unwrap();
     for row in t.rows.iter().filter(|r| r.pooled[0].n > 0) {
         let want = if row.kind == musclebench::score::table::Kind::Joint {
-            4.0
+            8.0
         } else {
-            0.1
+            0.04
         };
         assert_eq!(row.pooled[0].n, 51, "{}", row.channel);
-        assert!(row.pooled[0].rmse.unwrap() < 1e-9, "{}", row.channel);
+        let mean = row.pooled[0].rmse.unwrap();
+        assert!((mean - want / 2.0).abs() < 1e-9, "{}: {mean}", row.channel);
         let u = row.intervals[0].unwrap();
         assert_eq!(u.cycles, 2);
         assert!(u.rmse.lo.abs() < 1e-9, "{}: {:?}", row.channel, u.rmse);

@@ -50,7 +50,8 @@ enum Command {
         /// Parallel environments (1 to 10000).
         #[arg(long, default_value_t = 16, value_parser = musclebench::cli::count)]
         envs: usize,
-        #[arg(long, default_value_t = 200)]
+        /// Policy updates (1 to 10000).
+        #[arg(long, default_value_t = 200, value_parser = musclebench::cli::count)]
         updates: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,

@@ -130,6 +130,11 @@ impl RewardConfig {
                 .unwrap_or(0);
             MirlError::Invalid(format!("{label}:{line}: {}", e.message()))
         })?;
+        if let Some(section) = all.keys().find(|k| RewardKind::parse(k).is_err()) {
+            return Err(MirlError::Invalid(format!(
+                "{label}: unknown section [{section}] (hyfydy-il or musclemimic)"
+            )));
+        }
         let table = all.get(kind.name()).cloned().unwrap_or_default();
         for (name, term) in &table {
             if !kind.terms().contains(&name.as_str()) {

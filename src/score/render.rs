@@ -52,10 +52,11 @@ struct Style {
     escape: fn(&str) -> String,
 }
 
-/// Markdown: the characters that would end a cell or start emphasis or code.
+/// Markdown: the characters that would end a cell or start emphasis, code or HTML (an
+/// underscore inside a word is literal in GitHub's Markdown, and model names are full of them).
 fn escape_markdown(s: &str) -> String {
     s.chars().fold(String::new(), |mut o, c| {
-        if matches!(c, '\\' | '|' | '*' | '_' | '`' | '<' | '>' | '[' | ']') {
+        if matches!(c, '\\' | '|' | '*' | '`' | '<' | '>') {
             o.push('\\');
         }
         o.push(c);
@@ -350,8 +351,8 @@ mod tests {
             escape_latex(r"a#b$c%d&e_f{g}h~i^j\k"),
             r"a\#b\$c\%d\&e\_f\{g\}h\textasciitilde{}i\textasciicircum{}j\textbackslash{}k"
         );
-        // A pipe would split a Markdown cell; stars and underscores would emphasise.
-        assert_eq!(escape_markdown("A|B*C_D"), r"A\|B\*C\_D");
+        // A pipe would split a Markdown cell, a star emphasise; underscores in names stay.
+        assert_eq!(escape_markdown("A|B*C_D"), r"A\|B\*C_D");
         assert_eq!(escape_html("<b>&"), "&lt;b&gt;&amp;");
     }
 }
