@@ -410,3 +410,30 @@ fn an_interrupt_mid_write_leaves_the_outputs_whole_or_absent() {
         .collect();
     assert!(left.is_empty(), "staging left behind: {left:?}");
 }
+
+#[test]
+fn a_muscle_sidecar_with_a_misspelt_key_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.muscles.json");
+    // A misspelt key beside the real one (`optimal_fibre_length`) would be ignored silently.
+    let muscle = |extra: &str| {
+        format!(
+            "{{\"source\": \"m.osim\", \"units\": \"SI (N, m, rad, s)\", \"muscles\": [{{\
+             \"name\": \"soleus_r\", \"kind\": \"Millard2012EquilibriumMuscle\", \
+             \"max_isometric_force\": 3549.0, \"optimal_fiber_length\": 0.05, \
+             \"tendon_slack_length\": 0.25, \"pennation_angle_at_optimal\": 0.44, \
+             \"properties\": {{}}, \"curves\": {{}}{extra}}}]}}"
+        )
+    };
+    std::fs::write(&path, muscle("")).unwrap();
+    let good = musclebench::mjcf::from_osim::read_sidecar(&path).unwrap();
+    assert_eq!(good[0].optimal_fiber_length, 0.05);
+    std::fs::write(&path, muscle(", \"optimal_fibre_length\": 0.06")).unwrap();
+    let e = musclebench::mjcf::from_osim::read_sidecar(&path)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("model.muscles.json") && e.contains("`optimal_fibre_length`"),
+        "{e}"
+    );
+}

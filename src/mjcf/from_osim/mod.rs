@@ -341,16 +341,38 @@ pub fn read_sidecar(path: &Path) -> Result<Vec<opensim_convert::OsimMuscle>, Mjc
     };
     let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    // The keys `muscles_json` writes; any other is a typo that would be ignored.
+    let unknown = |obj: &serde_json::Value, known: &[&str]| {
+        obj.as_object()
+            .and_then(|o| o.keys().find(|k| !known.contains(&k.as_str())).cloned())
+    };
+    if let Some(k) = unknown(&v, &["source", "units", "muscles"]) {
+        return Err(bad(format!("unknown key `{k}`")));
+    }
     let muscles = v["muscles"]
         .as_array()
         .ok_or_else(|| bad("no `muscles` list".into()))?;
+    const MUSCLE_KEYS: [&str; 8] = [
+        "name",
+        "kind",
+        "max_isometric_force",
+        "optimal_fiber_length",
+        "tendon_slack_length",
+        "pennation_angle_at_optimal",
+        "properties",
+        "curves",
+    ];
     muscles
         .iter()
         .map(|m| {
             let name = m["name"].as_str().unwrap_or_default().to_owned();
+            if let Some(k) = unknown(m, &MUSCLE_KEYS) {
+                return Err(bad(format!("muscle `{name}`: unknown key `{k}`")));
+            }
             let num = |k: &str| {
                 m[k].as_f64()
-                    .ok_or_else(|| bad(format!("muscle `{name}`: no number `{k}`")))
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| bad(format!("muscle `{name}`: no finite number `{k}`")))
             };
             Ok(opensim_convert::OsimMuscle {
                 kind: m["kind"].as_str().unwrap_or_default().to_owned(),
