@@ -15,7 +15,6 @@ use opensim_convert::storage::Storage;
 use super::{BenchmarkError, Mode};
 use crate::emg::dataset::{RecordedTrial, UserDataset};
 use crate::emg::gait;
-use crate::retarget::convention;
 use crate::retarget::fit::Weights;
 use crate::retarget::source::{self, From};
 use crate::retarget::trial::{Route, TrialInput, trial_reference};
@@ -181,21 +180,7 @@ pub(super) fn waveforms(
             .collect();
         w.cycles.insert(name.to_owned(), per);
     };
-    for (i, name) in result.muscles.iter().enumerate() {
-        add(name, &|f| result.activations[f][i]);
-        for alias in convention::myosuite_names(name) {
-            if !result.muscles.contains(&alias) {
-                add(&alias, &|f| result.activations[f][i]);
-            }
-        }
-    }
-    for j in map.joints.values() {
-        if let Some(id) = reference.model.index().joint(&j.coordinate) {
-            let adr = reference.model.index().joints[id].qpos_adr;
-            let sign = convention::flexion_sign(&reference.model, id);
-            add(&j.coordinate, &|f| sign * qpos[f][adr]);
-        }
-    }
+    super::results::channels(result, reference, qpos, map, &mut add);
     Some(with_means(w))
 }
 

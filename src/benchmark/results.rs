@@ -103,18 +103,32 @@ pub(super) fn waveforms(
         w.series.insert(name.to_owned(), mean);
         w.cycles.insert(name.to_owned(), per);
     };
+    channels(result, reference, qpos, map, &mut add);
+    Some(w)
+}
+
+/// Takes a channel's name and its value at each frame.
+pub(super) type AddChannel<'a> = dyn FnMut(&str, &dyn Fn(usize) -> f64) + 'a;
+
+/// Every channel a result is scored on, each as its value at frame f, to `add`: the muscles'
+/// activations, a gait2392-family model's lumped muscles also under the MyoSuite names the
+/// maps use, and the mapped angles in MyoSuite's convention (which the maps' signs are written
+/// against), read from `qpos`.
+pub(super) fn channels(
+    result: &InverseResult,
+    reference: &Reference,
+    qpos: &[Vec<f64>],
+    map: &ChannelMap,
+    add: &mut AddChannel<'_>,
+) {
     for (i, name) in result.muscles.iter().enumerate() {
         add(name, &|f| result.activations[f][i]);
-    }
-    // A gait2392-family model's lumped muscles stand for the MyoSuite ones the maps name.
-    for (i, name) in result.muscles.iter().enumerate() {
         for alias in convention::myosuite_names(name) {
             if !result.muscles.contains(&alias) {
                 add(&alias, &|f| result.activations[f][i]);
             }
         }
     }
-    // Angles in MyoSuite's convention, which the maps' signs are written against.
     for j in map.joints.values() {
         if let Some(id) = reference.model.index().joint(&j.coordinate) {
             let adr = reference.model.index().joints[id].qpos_adr;
@@ -122,7 +136,6 @@ pub(super) fn waveforms(
             add(&j.coordinate, &|f| sign * qpos[f][adr]);
         }
     }
-    Some(w)
 }
 
 pub(super) fn diagnostics(
