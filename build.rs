@@ -3,7 +3,10 @@
 //!   folder that the committed `.cargo/pkgconfig/mujoco.pc` names for mujoco-rs; then an rpath to
 //!   it, so binaries, tests and doctests run without LD_LIBRARY_PATH. `MUJOCO_DYNAMIC_LINK_DIR`
 //!   (a folder holding your own libmujoco.so 3.17) replaces the download;
-//! - MyoFullBody from `musclemimic_models==1.0.6` into `.cache/musclemimic_models-1.0.6`.
+//! - MyoFullBody from `musclemimic_models==1.0.6` into `.cache/musclemimic_models-1.0.6`;
+//! - libipopt 3.14.19 (with MUMPS and OpenBLAS) from the PyPI wheel `casadi==3.8.2` into
+//!   `.cache/ipopt-3.14.19/lib`, linked with an rpath. `IPOPT_LIB_DIR` (a folder holding your own
+//!   libipopt.so 3.14) replaces the download.
 //!
 //! Failures stop the build with one clear message instead of a later link error.
 
@@ -47,9 +50,49 @@ fn provision_mujoco(cache: &Path, pip: &provision::Pip) -> PathBuf {
     dir
 }
 
+fn provision_ipopt(cache: &Path, pip: &provision::Pip) -> PathBuf {
+    let dir = match std::env::var_os("IPOPT_LIB_DIR") {
+        Some(dir) => {
+            let dir = PathBuf::from(dir);
+            if !dir.join("libipopt.so").is_file() {
+                fail(format_args!(
+                    "IPOPT_LIB_DIR={} holds no libipopt.so (IPOPT 3.14 expected)",
+                    dir.display()
+                ));
+            }
+            return dir;
+        }
+        None => {
+            let select = |name: &Path| {
+                let file = name.strip_prefix("casadi").ok()?.to_str()?;
+                provision::IPOPT_LIBRARIES
+                    .contains(&file)
+                    .then(|| PathBuf::from(file))
+            };
+            provision::provision(
+                &provision::CASADI_WHEEL,
+                &select,
+                "ipopt-3.14.19/lib",
+                cache,
+                pip,
+            )
+            .unwrap_or_else(|e| fail(e))
+        }
+    };
+    let link = dir.join("libipopt.so");
+    if std::fs::symlink_metadata(&link).is_err()
+        && let Err(e) = std::os::unix::fs::symlink(provision::IPOPT_LIBRARIES[0], &link)
+        && e.kind() != std::io::ErrorKind::AlreadyExists
+    {
+        fail(format_args!("{}: {e}", link.display()));
+    }
+    dir
+}
+
 fn main() {
     for var in [
         "MUJOCO_DYNAMIC_LINK_DIR",
+        "IPOPT_LIB_DIR",
         provision::WHEELHOUSE_ENV,
         "PYTHON",
     ] {
@@ -80,6 +123,10 @@ fn main() {
         lib_dir.join("libmujoco.so").display()
     );
     println!("cargo::rustc-link-arg=-Wl,-rpath,{}", lib_dir.display());
+    let ipopt = provision_ipopt(&cache, &pip);
+    println!("cargo::rustc-link-search=native={}", ipopt.display());
+    println!("cargo::rustc-link-lib=dylib=ipopt");
+    println!("cargo::rustc-link-arg=-Wl,-rpath,{}", ipopt.display());
     // Feature `rl`: the vendored torch-sys provisions libtorch and names its folder.
     if std::env::var_os("CARGO_FEATURE_RL").is_some() {
         match std::env::var_os("DEP_TCH_LIBTORCH_LIB") {

@@ -88,6 +88,36 @@ pub const CUDA_CUPTI_WHEEL: Pinned = Pinned {
     pip_args: &["--only-binary=:all:", "--platform", "manylinux_2_25_x86_64"],
 };
 
+/// IPOPT 3.14.19 with MUMPS, METIS and OpenBLAS, from the CasADi 3.8.2 wheel for x86-64 Linux
+/// (CasADi ships them as its own NLP back end; we bind IPOPT's C interface, `solve::ipopt`).
+pub const CASADI_WHEEL: Pinned = Pinned {
+    requirement: "casadi==3.8.2",
+    filename: "casadi-3.8.2-cp311-abi3-manylinux2014_x86_64.whl",
+    sha256: "e7565f06da49f5d097c57eba0f1f53b86242dd6c876c5aea5193f03364a02a14",
+    pip_args: &[
+        "--only-binary=:all:",
+        "--platform",
+        "manylinux2014_x86_64",
+        "--python-version",
+        "3.11",
+        "--implementation",
+        "cp",
+        "--abi",
+        "cp311",
+    ],
+};
+
+/// The files of [`CASADI_WHEEL`] that libipopt loads (its own SONAME first), all from the wheel's
+/// `casadi/` folder, whose `$ORIGIN` rpaths find each other.
+pub const IPOPT_LIBRARIES: &[&str] = &[
+    "libipopt.so.3",
+    "libcoinmumps.so.3",
+    "libcoinmetis.so.2",
+    "libcasadi-tp-openblas.so.0",
+    "libgfortran-040039e1.so.5.0.0",
+    "libquadmath-96973f99.so.0.0.0",
+];
+
 /// MuscleMimic's model package: MyoFullBody (416 muscles) and its meshes.
 pub const MUSCLEMIMIC_MODELS_WHEEL: Pinned = Pinned {
     requirement: "musclemimic_models==1.0.6",

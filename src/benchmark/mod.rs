@@ -50,6 +50,37 @@ impl Mode {
     }
 }
 
+/// How `inverse` mode solves the rigid and elastic pipelines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// Over the whole motion at once: direct collocation on IPOPT (`solve::trajectory`).
+    Trajectory,
+    /// Frame after frame: the per-frame QP (`solve::inverse`).
+    Frame,
+}
+
+impl Solver {
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Trajectory => "trajectory",
+            Solver::Frame => "frame",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Solver> {
+        [Solver::Trajectory, Solver::Frame]
+            .into_iter()
+            .find(|s| s.name() == name)
+    }
+
+    /// Whether `pipeline` in `mode` is solved over the whole motion (opensim-so, OpenSim's
+    /// static optimization, and `track` are always per frame).
+    pub fn whole_motion(self, mode: Mode, pipeline: Pipeline) -> bool {
+        self == Solver::Trajectory && mode == Mode::Inverse && pipeline != Pipeline::OpenSimSo
+    }
+}
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct Options {
@@ -59,6 +90,8 @@ pub struct Options {
     /// opensim-so). Some(empty) runs only `policies`.
     pub pipelines: Option<Vec<Pipeline>>,
     pub mode: Mode,
+    /// How `inverse` mode solves the rigid and elastic pipelines.
+    pub solver: Solver,
     /// Source model the data set's walk is posed on.
     pub source: String,
     pub cycles: usize,
@@ -78,6 +111,7 @@ impl Default for Options {
             models: vec!["mm240-2d".into(), "mm240-3d".into()],
             pipelines: None,
             mode: Mode::Inverse,
+            solver: Solver::Frame,
             source: "mm240-3d".into(),
             cycles: 3,
             frames_per_cycle: 100,
@@ -330,12 +364,14 @@ pub fn run(
             let (m, name) = what(motion);
             let e = elastic[m].as_ref();
             let r = match (motion, job) {
-                (Motion::Walk(w), Job::Solve(p)) => solve_walk(&walks[w].1, p, e, options.mode),
+                (Motion::Walk(w), Job::Solve(p)) => {
+                    solve_walk(&walks[w].1, p, e, options.mode, options.solver)
+                }
                 (Motion::Walk(w), Job::Policy(i)) => {
                     roll_out_policy(&walks[w].1, &options.policies[i].1, e)
                 }
                 (Motion::Trial(t), Job::Solve(p)) => {
-                    recorded::solve(&trials[t], p, e, options.mode)
+                    recorded::solve(&trials[t], p, e, options.mode, options.solver)
                 }
                 (Motion::Trial(_), Job::Policy(_)) => unreachable!("no policies on trials"),
             };
@@ -357,6 +393,7 @@ pub fn run(
     let run_json = serde_json::to_string_pretty(&serde_json::json!({
         "dataset": options.dataset,
         "mode": options.mode.name(),
+        "solver": options.solver.name(),
         "pipelines": pipelines.iter().map(|p| p.name()).collect::<Vec<_>>(),
         "trials": inputs.user.as_ref().map(|u| {
             u.trial_kinds
@@ -399,8 +436,17 @@ fn solve_walk(
     pipeline: Pipeline,
     elastic: Option<&ElasticMuscles>,
     mode: Mode,
+    solver: Solver,
 ) -> Result<InverseResult, BenchmarkError> {
     let options = InverseOptions::default();
+    if solver.whole_motion(mode, pipeline) {
+        // A walk repeats its cycle: one cycle is solved, periodic.
+        let period = Some(reference.cycle_frames);
+        let settings = solve::TrajectoryOptions::default();
+        return Ok(solve::trajectory(
+            reference, pipeline, elastic, &options, None, period, &settings,
+        )?);
+    }
     Ok(match mode {
         Mode::Inverse => solve::inverse(reference, pipeline, elastic, &options)?,
         Mode::Track => solve::track(

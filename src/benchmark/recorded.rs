@@ -123,8 +123,22 @@ pub(super) fn solve(
     pipeline: Pipeline,
     elastic: Option<&ElasticMuscles>,
     mode: Mode,
+    solver: super::Solver,
 ) -> Result<InverseResult, BenchmarkError> {
     let options = InverseOptions::default();
+    if solver.whole_motion(mode, pipeline) {
+        let settings = solve::TrajectoryOptions::default();
+        let loads = Some(&run.loads);
+        return Ok(solve::trajectory(
+            &run.reference,
+            pipeline,
+            elastic,
+            &options,
+            loads,
+            None,
+            &settings,
+        )?);
+    }
     let r = match mode {
         Mode::Inverse => solve::inverse_with_loads(
             &run.reference,

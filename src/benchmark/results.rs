@@ -62,6 +62,9 @@ pub struct Diagnostics {
     pub joint_tracking_rms_deg: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub root_tracking_rms_m: Option<f64>,
+    /// The trajectory solve's NLP and IPOPT's outcome (status, iterations, time).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trajectory: Option<crate::solve::TrajectoryReport>,
 }
 
 /// Cycles 2.. of a solved reference as waveforms (the first cycle lets activation settle), with
@@ -203,6 +206,7 @@ pub(super) fn diagnostics(
         fell: r.track.as_ref().map(|t| t.fell),
         joint_tracking_rms_deg: r.track.as_ref().map(|t| t.joint_rms.to_degrees()),
         root_tracking_rms_m: r.track.as_ref().map(|t| t.root_position_rms_m),
+        trajectory: r.trajectory.clone(),
     }
 }
 

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use musclebench::benchmark::{self, Mode, Options, Progress};
+use musclebench::benchmark::{self, Mode, Options, Progress, Solver};
 use musclebench::mirl::{ActionScale, PolicySpec};
 use musclebench::solve::Pipeline;
 use musclebench::{cli, score};
@@ -40,6 +40,10 @@ struct RunArgs {
     /// inverse (kinematic replay) or track (forward simulation).
     #[arg(long, default_value = "inverse")]
     mode: String,
+    /// How inverse mode solves rigid and elastic: frame (the per-frame QP) or trajectory (the
+    /// whole motion at once, direct collocation on IPOPT; docs/method.md says where it stands).
+    #[arg(long, default_value = "frame")]
+    solver: String,
     /// Output folder; refused if it exists unless --force. Default: results/DATASET, or the
     /// first free results/DATASET-N.
     #[arg(long)]
@@ -150,6 +154,12 @@ fn benchmark(a: RunArgs) -> Result<()> {
         "track" => Mode::Track,
         other => bail!("--mode: unknown mode `{other}` (inverse, track)"),
     };
+    let solver = Solver::parse(&a.solver).with_context(|| {
+        format!(
+            "--solver: unknown solver `{}` (trajectory, frame)",
+            a.solver
+        )
+    })?;
     let pipelines = a
         .pipelines
         .iter()
@@ -188,6 +198,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
         models: a.models.clone(),
         pipelines,
         mode,
+        solver,
         cycles: a.cycles,
         bins: a.bins.clone(),
         out,

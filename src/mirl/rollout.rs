@@ -305,6 +305,7 @@ pub fn policy_result(
         equilibrium_fallbacks: 0,
         needs_reserves: Vec::new(),
         seconds: started.elapsed().as_secs_f64(),
+        trajectory: None,
         track: Some(TrackReport {
             // As `track` reports it: the whole reference, or the last frame reached.
             completed_s: if fell {

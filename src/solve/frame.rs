@@ -47,10 +47,24 @@ pub(crate) struct FrameSolution {
     pub tangents: Vec<Option<Tangent>>,
 }
 
-/// A muscle's tension as a line in its activation: offset + slope a.
+/// One frame's balance rows (see [`Redundancy::frame_data`]).
+pub(crate) struct FrameData {
+    /// T' tau less any measured loads, per row.
+    pub demand: DVector<f64>,
+    /// rows x muscles: generalised force per newton of tension.
+    pub arms: DMatrix<f64>,
+    /// rows x 3 contacts: generalised force per body weight of contact force (x, y, z).
+    pub contact_columns: DMatrix<f64>,
+    /// MTU lengths and speeds.
+    pub lengths: Vec<(f64, f64)>,
+    /// Measured vertical load (N), with measured loads.
+    pub measured_vertical: Option<f64>,
+}
+
 /// The demand on the independent rows (T' tau), the coupling map T, the measured vertical load.
 type Demand = (DVector<f64>, DMatrix<f64>, Option<f64>);
 
+/// A muscle's tension as a line in its activation: offset + slope a.
 #[derive(Debug, Clone, Copy)]
 struct Line {
     slope: f64,
@@ -462,23 +476,21 @@ impl<'a> Redundancy<'a> {
         })
     }
 
-    /// Solves the frame `f`; `prev` holds the activations one frame before (None on the first
-    /// frame: no activation-dynamics bounds, no smoothness term).
-    pub fn solve(
+    /// The frame's balance rows: what the muscles, contacts, reserves and residuals must supply,
+    /// each muscle's generalised force per newton of tension, the contacts' columns.
+    pub fn frame_data(
         &mut self,
         d: &mut Data,
-        f: FrameInput<'_>,
-        prev: Option<&[f64]>,
-        fibers: Fibers<'_>,
-    ) -> Result<FrameSolution, SolveError> {
-        let (model, nv, nm, weight) =
-            (self.model, self.model.nv(), self.muscles.len(), self.weight);
+        f: &FrameInput<'_>,
+    ) -> Result<FrameData, SolveError> {
+        let (model, nv, weight) = (self.model, self.model.nv(), self.weight);
         let index = model.index();
         let k = self.independent.len();
-        let (rhs, t, measured_vertical) = self.demand(d, &f)?;
+        let (rhs, t, measured_vertical) = self.demand(d, f)?;
         // Generalised force per unit actuator force, per muscle, on the independent rows
-        // (the length Jacobian's rows are actuators).
+        // (the length Jacobian's rows are actuators); tension pulls along -L_q.
         d.length_jacobian_times(&t, &mut self.lq);
+        let arms = DMatrix::from_fn(k, self.muscles.len(), |j, m| -self.lq[(self.muscles[m], j)]);
         let lengths: Vec<(f64, f64)> = self
             .muscles
             .iter()
@@ -488,17 +500,41 @@ impl<'a> Redundancy<'a> {
             })
             .collect();
         let contacts = self.contacts(d);
-        let nc = contacts.len();
-        let mut bmat = DMatrix::zeros(k, nm + 3 * nc);
+        let mut contact_columns = DMatrix::zeros(k, 3 * contacts.len());
         for (ci, (b, p)) in contacts.iter().enumerate() {
             d.point_jacobian(*b, *p, &mut self.jp);
             let j = DMatrix::from_row_slice(3, nv, &self.jp);
             // Contact forces are solved in body weights (well scaled against activations).
             let cols = t.transpose() * j.transpose() * weight;
             for axis in 0..3 {
-                bmat.set_column(nm + 3 * ci + axis, &cols.column(axis));
+                contact_columns.set_column(3 * ci + axis, &cols.column(axis));
             }
         }
+        Ok(FrameData {
+            demand: rhs,
+            arms,
+            contact_columns,
+            lengths,
+            measured_vertical,
+        })
+    }
+
+    /// Solves the frame `f`; `prev` holds the activations one frame before (None on the first
+    /// frame: no activation-dynamics bounds, no smoothness term).
+    pub fn solve(
+        &mut self,
+        d: &mut Data,
+        f: FrameInput<'_>,
+        prev: Option<&[f64]>,
+        fibers: Fibers<'_>,
+    ) -> Result<FrameSolution, SolveError> {
+        let (nm, weight) = (self.muscles.len(), self.weight);
+        let k = self.independent.len();
+        let fd = self.frame_data(d, &f)?;
+        let (rhs, lengths, measured_vertical) = (&fd.demand, &fd.lengths, fd.measured_vertical);
+        let nc = fd.contact_columns.ncols() / 3;
+        let mut bmat = DMatrix::zeros(k, nm + 3 * nc);
+        bmat.columns_mut(nm, 3 * nc).copy_from(&fd.contact_columns);
         let (lower, upper) = self.bounds(prev, nc);
         let (dvec, xbar) = self.costs(prev, nc);
         let w = DVector::from_iterator(
@@ -516,15 +552,13 @@ impl<'a> Redundancy<'a> {
         let mut solution = None;
         let mut lines = Vec::new();
         for _ in 0..passes {
-            lines = self.lines(&lengths, fibers, &around)?;
+            lines = self.lines(lengths, fibers, &around)?;
             let mut cc = rhs.clone();
             for (m, l) in lines.iter().enumerate() {
                 self.fallbacks += l.fallbacks;
-                let a = self.muscles[m];
                 for j in 0..k {
-                    // Tension pulls along -L_q: actuator force is the tension's negative.
-                    bmat[(j, m)] = -l.slope * self.lq[(a, j)];
-                    cc[j] += l.offset * self.lq[(a, j)];
+                    bmat[(j, m)] = l.slope * fd.arms[(j, m)];
+                    cc[j] -= l.offset * fd.arms[(j, m)];
                 }
             }
             let qp = BoxQp {
@@ -571,7 +605,7 @@ impl<'a> Redundancy<'a> {
             vertical_grf: measured_vertical.unwrap_or(qp_vertical),
             converged: s.converged,
             reserve,
-            lengths,
+            lengths: fd.lengths,
             tangents: lines.iter().map(|l| l.tangent).collect(),
         })
     }

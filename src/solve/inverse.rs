@@ -33,6 +33,7 @@ impl InverseResult {
             equilibrium_fallbacks: 0,
             needs_reserves: Vec::new(),
             seconds: 0.0,
+            trajectory: None,
             track: None,
         }
     }

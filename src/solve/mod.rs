@@ -28,14 +28,17 @@
 //! applied, as CMC's. `problem` holds what every solver shares, `frame` the per-frame problem,
 //! `fiber` the elastic muscle between frames.
 
+pub mod collocation;
 mod fiber;
 mod frame;
 pub mod inverse;
+pub mod ipopt;
 pub mod loads;
 pub mod problem;
 pub mod qp;
 pub mod track;
 
+pub use collocation::{Hessian, TrajectoryOptions, TrajectoryReport, trajectory};
 pub use inverse::{inverse, inverse_with_loads};
 pub use loads::MeasuredLoads;
 pub use problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline};

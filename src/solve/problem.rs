@@ -132,6 +132,8 @@ pub struct InverseResult {
     /// Frames whose largest joint reserve exceeds the report threshold.
     pub needs_reserves: Vec<usize>,
     pub seconds: f64,
+    /// For the trajectory solve: the NLP and what IPOPT did (None for per-frame solves).
+    pub trajectory: Option<super::collocation::TrajectoryReport>,
     /// For `track`: what the forward simulation did (None for kinematic replay).
     pub track: Option<super::track::TrackReport>,
 }
