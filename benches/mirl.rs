@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use musclebench::mirl::env::SplitMix;
 use musclebench::mirl::{EnvOptions, RewardConfig, RewardKind, Shared, VecEnv};
-use musclebench::{benchmark, models, sim::Model};
+use musclebench::{models, sim::Model};
 
 const ENVS: usize = 16;
 
@@ -40,7 +40,7 @@ fn main() {
     for elastic in [false, true] {
         let mut options = EnvOptions::new(RewardConfig::paper(RewardKind::MuscleMimic));
         options.elastic = elastic;
-        let millard = elastic.then(|| benchmark::elastic_muscles(&model).unwrap().0);
+        let millard = elastic.then(|| musclebench::solve::ElasticMuscles::of(&model).unwrap().0);
         let shared = Shared::new(reference.clone(), millard, options).unwrap();
         let steps = if elastic { 4 } else { 20 };
         let (mut one, mut two) = (0.0f64, 0.0f64);

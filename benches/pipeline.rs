@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use musclebench::retarget::{self, fit};
 use musclebench::solve::{self, InverseOptions, Pipeline};
-use musclebench::{benchmark, models, sim::Model};
+use musclebench::{models, sim::Model};
 use rayon::prelude::*;
 
 fn model(name: &str) -> Model {
@@ -33,7 +33,7 @@ fn main() {
     }
     let r2d = &refs[1];
     let options = InverseOptions::default();
-    let elastic = benchmark::elastic_muscles(&r2d.model).unwrap();
+    let elastic = musclebench::solve::ElasticMuscles::of(&r2d.model).unwrap();
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use musclebench::retarget::{fit, source, trial};
 use musclebench::solve::{self, InverseOptions, MeasuredLoads, Pipeline};
-use musclebench::{benchmark, models, sim::Model};
+use musclebench::{models, sim::Model};
 
 fn shared(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -57,7 +57,7 @@ fn ours(osim: &Path, ik: &Path, loads: &Path, rounds: usize) -> (f64, usize) {
     reference.qpos.truncate(keep);
     reference.qvel.truncate(keep);
     reference.qacc.truncate(keep);
-    let elastic = benchmark::elastic_muscles(&model).unwrap();
+    let elastic = musclebench::solve::ElasticMuscles::of(&model).unwrap();
     let options = InverseOptions::default();
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

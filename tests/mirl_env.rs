@@ -10,9 +10,9 @@ use musclebench::mirl::sites::{RelativeSite, SiteProbe};
 use musclebench::mirl::{
     EnvOptions, EpisodeStats, ImitationEnv, RewardConfig, RewardKind, Shared, VecEnv,
 };
+use musclebench::models;
 use musclebench::retarget::{self, Reference};
 use musclebench::sim::{JointKind, Model};
-use musclebench::{benchmark, models};
 
 fn walk() -> Reference {
     let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
@@ -25,7 +25,11 @@ fn walk() -> Reference {
 fn shared(reference: &Reference, kind: RewardKind, elastic: bool) -> Arc<Shared> {
     let mut options = EnvOptions::new(RewardConfig::paper(kind));
     options.elastic = elastic;
-    let millard = elastic.then(|| benchmark::elastic_muscles(&reference.model).unwrap().0);
+    let millard = elastic.then(|| {
+        musclebench::solve::ElasticMuscles::of(&reference.model)
+            .unwrap()
+            .0
+    });
     Shared::new(reference.clone(), millard, options).unwrap()
 }
 
@@ -210,7 +214,9 @@ fn many_environments_give_the_same_bits_on_one_and_two_threads() {
 fn elastic_muscles_start_in_equilibrium_and_step() {
     let reference = walk();
     let sh = shared(&reference, RewardKind::HyfydyIl, true);
-    let millard = benchmark::elastic_muscles(&reference.model).unwrap().0;
+    let millard = musclebench::solve::ElasticMuscles::of(&reference.model)
+        .unwrap()
+        .0;
     let mut env = ImitationEnv::new(Arc::clone(&sh), 5);
     let mut obs = vec![0.0; sh.obs_size];
     env.reset_at(10, &mut obs).unwrap();

@@ -155,16 +155,27 @@ fn myofullbody_parameters_with_their_sources() {
         (io.pennation, io.matched_hfd.as_deref()),
         (Source::Hfd, Some("int_obl_r"))
     );
-    // Every muscle yields a valid Millard muscle: no non-physical lengths slip through.
+    // Every muscle yields a valid Millard muscle: a non-positive tendon slack length only
+    // with a rigid tendon.
     for r in &rows {
         Millard::new(r.params.clone()).unwrap_or_else(|e| panic!("{e}"));
-        assert!(r.params.tendon_slack_length > 0.0);
+        assert!(r.params.tendon_slack_length > 0.0 || r.params.ignore_tendon_compliance);
     }
-    // Where the split was re-done, the MTU length at MuJoCo's optimum is kept.
+    // Where MuJoCo's normalisation has LT <= 0, its normalised length is kept exactly:
+    // (l_MTU - LT) / L0 from MuJoCo's own lengthrange and range (RigidMuscle), for a rigid
+    // tendon.
     let g = get("glmax3_r");
-    assert_eq!(g.lengths, Source::MjcfOptimum);
+    assert_eq!(g.lengths, Source::MjcfRigid);
+    assert!(g.params.ignore_tendon_compliance);
     let a = model.actuator_id("glmax3_r").unwrap();
     let rigid = musclebench::muscle::mujoco::RigidMuscle::new(model.muscle_params(a).unwrap());
-    let mtu_opt = rigid.tendon_slack_length() + rigid.optimal_fiber_length();
-    assert!((g.params.optimal_fiber_length + g.params.tendon_slack_length - mtu_opt).abs() < 1e-12);
+    assert!(rigid.tendon_slack_length() <= 0.0);
+    assert_eq!(g.params.optimal_fiber_length, rigid.optimal_fiber_length());
+    assert_eq!(g.params.tendon_slack_length, rigid.tendon_slack_length());
+    let m = Millard::new(g.params.clone()).unwrap();
+    let mtu = rigid.tendon_slack_length() + 1.1 * rigid.optimal_fiber_length();
+    let o = m.outputs(0.5, 0.0, mtu, 0.0).unwrap();
+    // MuJoCo has no pennation: its fiber is the length along the tendon.
+    let norm = o.fiber_length_along_tendon / g.params.optimal_fiber_length;
+    assert!((norm - 1.1).abs() < 1e-9, "{o:?}");
 }

@@ -3,10 +3,10 @@
 //! cycle the vertical forces on the body average to its weight, and a model without feedback
 //! cannot stay up.
 
+use musclebench::models;
 use musclebench::retarget::{self, Reference};
 use musclebench::sim::Model;
 use musclebench::solve::{self, InverseOptions, InverseResult, Pipeline, TrackOptions};
-use musclebench::{benchmark, models};
 
 fn walk(model: &str, cycles: usize, frames: usize) -> Reference {
     let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
@@ -34,7 +34,7 @@ fn vertical_balance(reference: &Reference, r: &InverseResult, row: &str) -> (f64
 #[test]
 fn mm240_2d_tracks_the_walk_and_the_ground_carries_its_weight() {
     let reference = walk("mm240-2d", 2, 50);
-    let elastic = benchmark::elastic_muscles(&reference.model).unwrap();
+    let elastic = musclebench::solve::ElasticMuscles::of(&reference.model).unwrap();
     for (pipeline, e) in [(Pipeline::Rigid, None), (Pipeline::Elastic, Some(&elastic))] {
         let r = solve::track(
             &reference,

@@ -4,7 +4,7 @@
 
 use musclebench::retarget::{self, fit};
 use musclebench::solve::{self, InverseOptions, Pipeline, TrajectoryOptions};
-use musclebench::{benchmark, models, sim::Model};
+use musclebench::{models, sim::Model};
 
 fn model(name: &str) -> Model {
     Model::from_file(models::resolve(name).unwrap()).unwrap()
@@ -43,7 +43,7 @@ fn trajectory(
 fn a_rigid_trajectory_follows_opensims_activation_dynamics_and_balances_the_joints() {
     let r = walk(12);
     let options = InverseOptions::default();
-    let elastic = benchmark::elastic_muscles(&r.model).unwrap();
+    let elastic = musclebench::solve::ElasticMuscles::of(&r.model).unwrap();
     let t = trajectory(&r, Pipeline::Rigid).unwrap();
     let report = t.trajectory.as_ref().unwrap();
     assert!(report.solved, "IPOPT: {}", report.status);

@@ -12,7 +12,6 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::mirl::PolicySpec;
-use crate::muscle::sources;
 use crate::retarget::{self, Analysis, Reference, fit};
 use crate::score::{
     self,
@@ -172,12 +171,6 @@ pub fn label(model: &Model, pipeline: &str) -> String {
     format!("{base}{scaled} {pipeline}")
 }
 
-/// The model's Millard muscles (the `elastic` and `opensim-so` pipelines), as
-/// [`sources::millard_muscles`] makes them.
-pub fn elastic_muscles(model: &Model) -> Result<ElasticMuscles, BenchmarkError> {
-    Ok(ElasticMuscles(sources::millard_muscles(model)?))
-}
-
 /// What [`run`] tells its caller as it goes.
 #[derive(Debug, Clone, Copy)]
 pub enum Progress<'a> {
@@ -324,7 +317,7 @@ pub fn run(
         .map(|m| {
             let needed = pipelines.iter().any(|p| p.needs_millard())
                 || policy_of(m).is_some_and(|i| options.policies[i].1.elastic);
-            needed.then(|| elastic_muscles(&models[m].1)).transpose()
+            needed.then(|| ElasticMuscles::of(&models[m].1)).transpose()
         })
         .collect::<Result<_, _>>()?;
     let mut solves: Vec<(Motion, Job)> = Vec::new();

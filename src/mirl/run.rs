@@ -22,6 +22,7 @@ use crate::sim::Model;
 
 /// What `mirl train` was asked.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TrainSpec {
     pub model: String,
     pub reference: String,
@@ -41,6 +42,7 @@ enum Learner {
 }
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 struct CheckpointMeta {
     normalizer: Normalizer,
     updates: usize,
@@ -72,7 +74,7 @@ pub fn shared_for(spec: &TrainSpec) -> Result<Arc<Shared>, MirlError> {
     options.elastic = spec.elastic;
     let millard = if spec.elastic {
         Some(
-            crate::benchmark::elastic_muscles(&model)
+            crate::solve::ElasticMuscles::of(&model)
                 .map_err(|e| MirlError::Invalid(e.to_string()))?
                 .0,
         )

@@ -4,6 +4,8 @@
 //! - Optimal fiber length and tendon slack length: by default the rigid-consistent pair from
 //!   the MJCF normalisation (lopt = L0, lts = LR0 - L0 range0), so the elastic model works
 //!   over the same operating range as MuJoCo's; optionally from the OpenSim or HyFyDy model.
+//!   Where that lts is not positive the tendon is rigid and lts only a length offset
+//!   (`Source::MjcfRigid`).
 //! - Pennation (MJCF has none): from the OpenSim model by name (MyoSuite's legs derive from
 //!   Rajagopal 2016 and share its names), else from HyFyDy's H2190 through the group map
 //!   (`mjcf/muscle_map.json`), else 0.
@@ -23,11 +25,12 @@ use crate::sim::Model;
 #[serde(rename_all = "lowercase")]
 pub enum Source {
     Mjcf,
-    /// The MJCF normalisation implies a tendon slack length <= 0 (MuJoCo's default ranges on
-    /// short fascicles): lengths re-split so the MTU length at MuJoCo's optimum is kept, with
-    /// a tendon of `SHORT_TENDON_FRACTION` of it.
-    #[serde(rename = "mjcf-optimum")]
-    MjcfOptimum,
+    /// The MJCF normalisation implies a tendon slack length <= 0 (MuJoCo's default `range`
+    /// on a muscle whose path changes length by more than 0.3 of its fibers): no elastic
+    /// tendon exists, so the muscle keeps MuJoCo's normalisation exactly (optimal fiber length
+    /// L0, the non-positive LT a length offset) with a rigid tendon.
+    #[serde(rename = "mjcf-rigid")]
+    MjcfRigid,
     Osim,
     Hfd,
     Default,
@@ -37,7 +40,7 @@ impl Source {
     pub fn as_str(self) -> &'static str {
         match self {
             Source::Mjcf => "mjcf",
-            Source::MjcfOptimum => "mjcf-optimum",
+            Source::MjcfRigid => "mjcf-rigid",
             Source::Osim => "osim",
             Source::Hfd => "hfd",
             Source::Default => "default",
@@ -45,8 +48,7 @@ impl Source {
     }
 }
 
-/// Tendon share of the MTU length at optimum given where the rigid-consistent split is
-/// non-physical; tendons of this share or shorter are modelled as rigid.
+/// Tendons of this share of the MTU length at optimum or shorter are modelled as rigid.
 pub const SHORT_TENDON_FRACTION: f64 = 0.1;
 
 /// Which model supplies optimal fiber and tendon slack lengths.
@@ -217,14 +219,13 @@ pub fn millard_params(
                 }
                 _ => {}
             }
-            if lsrc == Source::Mjcf && lts <= 0.0 {
-                // MTU length at which MuJoCo's normalised length is 1.
-                let mtu_opt = lts + lopt;
-                (lopt, lts, lsrc) = (
-                    (1.0 - SHORT_TENDON_FRACTION) * mtu_opt,
-                    SHORT_TENDON_FRACTION * mtu_opt,
-                    Source::MjcfOptimum,
-                );
+            // MuJoCo's normalised length (l_MTU - LT) / L0 with LT <= 0 has no physical split:
+            // keep it, with the tendon rigid. A 10/90 re-split at MuJoCo's optimum (tried
+            // first) multiplied the normalised excursion by L0 / lopt and put the psoas slips
+            // at 2.3 to 3.3 optimal lengths, with kilonewtons of passive force.
+            let offset_only = lsrc == Source::Mjcf && lts <= 0.0;
+            if offset_only {
+                lsrc = Source::MjcfRigid;
             }
             let (pen, psrc) = match (o, h) {
                 (Some(o), _) if o.pennation_angle_at_optimal < max_pen => {
@@ -237,7 +238,7 @@ pub fn millard_params(
             // A tendon this short stretches by under 0.5% of the MTU at Fiso: treat it as rigid
             // (OpenSim's ignore_tendon_compliance) rather than integrate a stiff ODE for nothing.
             params.ignore_tendon_compliance =
-                lts <= SHORT_TENDON_FRACTION * (lts + lopt) * (1.0 + 1e-12);
+                offset_only || lts <= SHORT_TENDON_FRACTION * (lts + lopt) * (1.0 + 1e-12);
             let mut fiso = Source::Mjcf;
             if let (LengthSource::Osim, Some(o)) = (lengths, o) {
                 // The muscle's own model (a converted .osim): its force and the rest of it.

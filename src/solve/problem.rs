@@ -48,6 +48,15 @@ impl Pipeline {
 /// pipelines).
 pub struct ElasticMuscles(pub Vec<Millard>);
 
+impl ElasticMuscles {
+    /// The model's Millard muscles as [`crate::muscle::sources::millard_muscles`] maps them.
+    pub fn of(model: &crate::sim::Model) -> Result<ElasticMuscles, crate::muscle::MuscleError> {
+        Ok(ElasticMuscles(crate::muscle::sources::millard_muscles(
+            model,
+        )?))
+    }
+}
+
 /// Weights and thresholds.
 #[derive(Debug, Clone, Copy)]
 pub struct InverseOptions {

@@ -60,7 +60,8 @@ impl Millard {
                 value: activation,
             });
         }
-        if mtu_length <= self.min_fiber_length_along_tendon {
+        // A rigid tendon's non-positive slack length is an offset that lengthens the fiber.
+        if mtu_length - p.tendon_slack_length.min(0.0) <= self.min_fiber_length_along_tendon {
             return Err(MuscleError::MtuTooShort {
                 muscle: p.name.clone(),
                 mtu_length,

@@ -194,6 +194,10 @@ impl Millard {
     /// The length that a unit fiber-length error is measured in (see the module doc).
     fn error_length_scale(&self) -> f64 {
         let p = &self.params;
+        if p.ignore_tendon_compliance {
+            // No tendon strain (and a rigid tendon's slack length may be a mere offset).
+            return p.optimal_fiber_length;
+        }
         p.optimal_fiber_length
             .min(p.tendon_slack_length * p.curves.tendon_force_length.strain_at_one_norm_force)
     }

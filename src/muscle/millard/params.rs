@@ -94,7 +94,6 @@ impl MillardParams {
         let positive = [
             ("max_isometric_force", self.max_isometric_force),
             ("optimal_fiber_length", self.optimal_fiber_length),
-            ("tendon_slack_length", self.tendon_slack_length),
             ("max_contraction_velocity", self.max_contraction_velocity),
             ("activation_time_constant", self.activation_time_constant),
             (
@@ -106,6 +105,16 @@ impl MillardParams {
             if !(v.is_finite() && v > 0.0) {
                 return bad(what, v, "must be positive and finite");
             }
+        }
+        // A rigid tendon is only a length offset (the MJCF normalisation's LT can be <= 0);
+        // an elastic one needs a length to strain.
+        let lts = self.tendon_slack_length;
+        if !(lts.is_finite() && (lts > 0.0 || self.ignore_tendon_compliance)) {
+            return bad(
+                "tendon_slack_length",
+                lts,
+                "must be positive and finite (or finite, with a rigid tendon)",
+            );
         }
         let phi0 = self.pennation_angle_at_optimal;
         if !(phi0.is_finite() && (0.0..max_pennation_angle()).contains(&phi0)) {

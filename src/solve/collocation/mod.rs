@@ -5,6 +5,7 @@
 //! the first, and the cycle repeated; a recorded trial over all of its frames.
 
 mod dynamics;
+mod fixed;
 mod nlp;
 mod problem;
 
@@ -71,6 +72,9 @@ pub struct TrajectoryReport {
     pub max_violation: f64,
     /// The elastic pipeline starts from the rigid problem's solution: that solve's wall time.
     pub warm_start_seconds: f64,
+    /// Elastic muscles whose tendon must be slack somewhere in the motion, taken to carry no
+    /// force (see `fixed`).
+    pub slack_muscles: Vec<String>,
 }
 
 /// The NLP with IPOPT's L-BFGS Hessian instead of the exact one.
@@ -201,6 +205,7 @@ fn nodes(
                 .zip(&fd.lengths)
                 .map(|(r, &(l, v))| (-r.gain(l, v), -r.bias(l)))
                 .collect(),
+            millard_line: vec![None; fd.lengths.len()],
         });
     }
     Ok(out)
@@ -244,7 +249,11 @@ pub fn trajectory<'a>(
     if loads.is_some() {
         red.hold(&held_dofs(model, &reference.qpos));
     }
-    let nodes = nodes(&mut red, reference, count, options)?;
+    let mut nodes = nodes(&mut red, reference, count, options)?;
+    let slack_muscles = match (pipeline, elastic) {
+        (Pipeline::Elastic, Some(e)) => fixed::set_lines(&e.0, &mut nodes),
+        _ => Vec::new(),
+    };
     let tendon = match (pipeline, elastic) {
         (Pipeline::Elastic, Some(e)) => Tendon::Elastic(&e.0),
         _ => Tendon::Rigid,
@@ -305,6 +314,7 @@ pub fn trajectory<'a>(
         seconds_in_evaluations: solution.seconds_in_callbacks,
         max_violation: max_violation(&problem, &solution.x),
         warm_start_seconds,
+        slack_muscles,
     };
     let mut out = InverseResult::empty(pipeline, &red);
     fill(&mut out, &problem, &solution.x, frames, options, &red);

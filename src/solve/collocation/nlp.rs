@@ -105,11 +105,9 @@ impl Trajectory<'_> {
             for j in 0..self.rows {
                 let row = self.balance_row(k, j);
                 for &(m, arm) in &node.arms[j] {
-                    match self.tendon {
-                        Tendon::Rigid => emit(row, lay.a + m, arm * node.rigid_line[m].0),
-                        Tendon::Elastic(_) => {
-                            emit(row, lay.l + m, arm * self.fiso(m) * el[m].tendon.grad[1])
-                        }
+                    match self.line(k, m) {
+                        Some((slope, _)) => emit(row, lay.a + m, arm * slope),
+                        None => emit(row, lay.l + m, arm * self.fiso(m) * el[m].tendon.grad[1]),
                     }
                 }
                 emit(row, lay.r + j, 1.0);

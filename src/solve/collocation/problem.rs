@@ -23,7 +23,8 @@
 //! defects do not see. Rigid is the same problem without the fiber states, so the two
 //! pipelines differ in the tendon only.
 
-use super::dynamics::{Elastic, elastic, rate_bounds};
+use super::dynamics::{Elastic, Second, elastic, rate_bounds};
+use super::fixed::{Line, MAX_NORM_FIBER, rigid_fiber_length};
 use crate::muscle::millard::Millard;
 
 /// Weight of the normalised fiber velocity's square, against an excitation's square.
@@ -57,6 +58,8 @@ pub struct Node {
     pub inverse_dynamics: Vec<f64>,
     /// Rigid: tension = slope a + offset (N), per muscle.
     pub rigid_line: Vec<(f64, f64)>,
+    /// Elastic: the muscles without a fiber state of their own (`fixed`), per muscle.
+    pub millard_line: Vec<Option<Line>>,
 }
 
 /// How each muscle turns its states into tension.
@@ -186,12 +189,38 @@ impl<'a> Trajectory<'a> {
         self.defect_rows() + self.nodes.len() * self.node_rows()
     }
 
-    /// The elastic muscle's functions at node `k`, muscle `m`.
+    /// Muscle `m`'s tension at node `k` as a line in activation, where it is one (every rigid
+    /// muscle; the elastic muscles without a fiber state).
+    pub(super) fn line(&self, k: usize, m: usize) -> Option<(f64, f64)> {
+        let node = &self.nodes[k];
+        match self.tendon {
+            Tendon::Rigid => Some(node.rigid_line[m]),
+            Tendon::Elastic(_) => node.millard_line[m].map(|l| (l.slope, l.offset)),
+        }
+    }
+
+    /// The elastic muscle's functions at node `k`, muscle `m`. A muscle on a line keeps its
+    /// fiber length fixed (l~ - fiber = 0 in place of the equilibrium) and no tendon function.
     pub(super) fn elastic_at(&self, x: &[f64], k: usize, m: usize) -> Elastic {
         let Tendon::Elastic(ms) = self.tendon else {
             unreachable!("elastic only")
         };
         let lay = self.layout(k);
+        if let Some(line) = self.nodes[k].millard_line[m] {
+            let zero = Second {
+                value: 0.0,
+                grad: [0.0; 3],
+                hess: [[0.0; 3]; 3],
+            };
+            return Elastic {
+                equilibrium: Second {
+                    value: x[lay.l + m] - line.fiber,
+                    grad: [0.0, 1.0, 0.0],
+                    ..zero
+                },
+                tendon: zero,
+            };
+        }
         elastic(
             &ms[m],
             self.nodes[k].mtu_length[m],
@@ -213,7 +242,10 @@ impl<'a> Trajectory<'a> {
             }
             if let Tendon::Elastic(ms) = self.tendon {
                 for (m, mus) in ms.iter().enumerate() {
-                    x[lay.l + m] = rigid_fiber_length(mus, self.nodes[k].mtu_length[m]);
+                    x[lay.l + m] = match self.nodes[k].millard_line[m] {
+                        Some(line) => line.fiber,
+                        None => rigid_fiber_length(mus, self.nodes[k].mtu_length[m]),
+                    };
                 }
             }
         }
@@ -274,6 +306,11 @@ impl<'a> Trajectory<'a> {
             let (to, from) = (self.layout(k), rigid.layout(k));
             let tension = rigid.tensions(x_rigid, k);
             for (m, mus) in ms.iter().enumerate() {
+                x[to.u + m] = x_rigid[from.u + m];
+                if let Some(line) = node.millard_line[m] {
+                    x[to.l + m] = line.fiber;
+                    continue;
+                }
                 let p = &mus.params;
                 let force = (tension[m] / p.max_isometric_force).max(0.0);
                 let tendon = mus.curves.tendon_force_length_inverse.value(force).max(1.0);
@@ -284,7 +321,6 @@ impl<'a> Trajectory<'a> {
                     mus.min_fiber_length / p.optimal_fiber_length,
                     MAX_NORM_FIBER,
                 );
-                x[to.u + m] = x_rigid[from.u + m];
             }
             let nc = 3 * node.contacts;
             x[to.c..to.c + nc].copy_from_slice(&x_rigid[from.c..from.c + nc]);
@@ -297,10 +333,21 @@ impl<'a> Trajectory<'a> {
                 (false, k) => (k - 1, k + 1, 2.0),
             };
             let lay = self.layout(k);
+            let tension = rigid.tensions(x_rigid, k);
             for (m, mus) in ms.iter().enumerate() {
                 let dl = x[self.layout(next).l + m] - x[self.layout(prev).l + m];
                 let v = dl / (span * self.h * mus.params.max_contraction_velocity);
                 x[lay.v + m] = v.clamp(-0.9, 0.9);
+                let lo = self.activation_bounds[m].0;
+                if let Some((slope, offset)) = self.line(k, m) {
+                    let a = if slope > 1e-9 {
+                        (tension[m] - offset) / slope
+                    } else {
+                        lo
+                    };
+                    x[lay.a + m] = a.clamp(lo, 1.0);
+                    continue;
+                }
                 // The activation that balances the tendon at this fiber state (the
                 // equilibrium is affine in a).
                 let at = elastic(
@@ -311,7 +358,6 @@ impl<'a> Trajectory<'a> {
                     x[lay.v + m],
                 );
                 let slope = -at.equilibrium.grad[0];
-                let lo = self.activation_bounds[m].0;
                 let a = if slope > 1e-9 {
                     at.equilibrium.value / slope
                 } else {
@@ -407,14 +453,12 @@ impl<'a> Trajectory<'a> {
     pub fn tensions(&self, x: &[f64], k: usize) -> Vec<f64> {
         let lay = self.layout(k);
         (0..self.muscles)
-            .map(|m| match self.tendon {
-                Tendon::Rigid => {
-                    let (s, o) = self.nodes[k].rigid_line[m];
-                    s * x[lay.a + m] + o
-                }
-                Tendon::Elastic(ms) => {
+            .map(|m| match (self.line(k, m), &self.tendon) {
+                (Some((s, o)), _) => s * x[lay.a + m] + o,
+                (None, Tendon::Elastic(ms)) => {
                     ms[m].params.max_isometric_force * self.elastic_at(x, k, m).tendon.value
                 }
+                (None, Tendon::Rigid) => unreachable!("every rigid muscle is a line"),
             })
             .collect()
     }
@@ -424,18 +468,4 @@ impl<'a> Trajectory<'a> {
         let a = x[self.layout(k).a + m];
         rate_bounds(a, self.tau[m], self.activation_bounds[m].0)
     }
-}
-
-/// Upper bound of the normalised fiber length: loose, because some MyoFullBody muscles' Millard
-/// parameters put their equilibrium far past optimal (the psoas slips at 2.3 to 3.3 optimal
-/// lengths on MM240-2D), and a bound that cut it would force the tendon to stretch instead.
-const MAX_NORM_FIBER: f64 = 4.0;
-
-/// The normalised fiber length with the tendon at its slack length.
-fn rigid_fiber_length(m: &Millard, mtu_length: f64) -> f64 {
-    let p = &m.params;
-    let along = (mtu_length - p.tendon_slack_length).max(m.min_fiber_length_along_tendon);
-    let h = m.pennation.height;
-    let l = (along * along + h * h).sqrt() / p.optimal_fiber_length;
-    l.clamp(m.min_fiber_length / p.optimal_fiber_length, MAX_NORM_FIBER)
 }

@@ -1,0 +1,118 @@
+//! Muscles of the elastic NLP whose fiber has no state of its own, so that their tension is
+//! affine in activation at each node, as a rigid muscle's:
+//! - a rigid tendon (OpenSim's `ignore_tendon_compliance`, and every MJCF muscle whose
+//!   normalisation gives no positive tendon slack length): Millard's rigid-tendon branch,
+//!   F_iso (a f_L f_V + f_PE + beta v~) cos(phi) at the path's fiber length and speed;
+//! - a tendon that must be slack at some node (the path shorter than the tendon slack length
+//!   plus the shortest fiber, as the locked trunk leaves some abdominal fascicles). There
+//!   Millard's fiber shortens at its maximum speed until OpenSim clamps it at the minimum
+//!   length, a complementarity that a smooth NLP cannot hold; such a muscle is taken to carry
+//!   no force over the whole motion, and the report names it.
+
+use super::problem::Node;
+use crate::muscle::millard::Millard;
+
+/// A muscle's tension at one node as slope * a + offset (N), with its normalised fiber length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Line {
+    pub slope: f64,
+    pub offset: f64,
+    pub fiber: f64,
+}
+
+/// Whether muscle `m`'s tendon is necessarily slack at an MTU length: even the shortest fiber
+/// leaves the tendon shorter than its slack length.
+fn must_be_slack(m: &Millard, mtu_length: f64) -> bool {
+    mtu_length < m.params.tendon_slack_length + m.min_fiber_length_along_tendon
+}
+
+/// Millard's rigid-tendon tension as a line in activation, at a path length and speed.
+fn rigid_tendon_line(m: &Millard, mtu_length: f64, mtu_speed: f64) -> Line {
+    let force = |a: f64| {
+        m.equilibrium(a, mtu_length, mtu_speed)
+            .map(|e| e.tendon_force)
+            .unwrap_or(0.0)
+    };
+    let (full, half) = (force(1.0), force(0.5));
+    let slope = 2.0 * (full - half);
+    Line {
+        slope,
+        offset: full - slope,
+        fiber: rigid_fiber_length(m, mtu_length),
+    }
+}
+
+/// Sets each node's `millard_line` for the elastic muscles `ms`, and returns the names of the
+/// muscles taken as slack.
+pub fn set_lines(ms: &[Millard], nodes: &mut [Node]) -> Vec<String> {
+    let mut slack = Vec::new();
+    for (m, mus) in ms.iter().enumerate() {
+        let rigid = mus.params.ignore_tendon_compliance;
+        let is_slack = !rigid && nodes.iter().any(|n| must_be_slack(mus, n.mtu_length[m]));
+        if is_slack {
+            slack.push(mus.name().to_owned());
+        }
+        for node in nodes.iter_mut() {
+            node.millard_line[m] = if rigid {
+                Some(rigid_tendon_line(
+                    mus,
+                    node.mtu_length[m],
+                    node.mtu_velocity[m],
+                ))
+            } else if is_slack {
+                Some(Line {
+                    slope: 0.0,
+                    offset: 0.0,
+                    fiber: mus.min_fiber_length / mus.params.optimal_fiber_length,
+                })
+            } else {
+                None
+            };
+        }
+    }
+    slack
+}
+
+/// Upper bound of the normalised fiber length: loose, so that no bound decides where a
+/// long-operating fiber sits (it would force the tendon to stretch instead).
+pub const MAX_NORM_FIBER: f64 = 4.0;
+
+/// The normalised fiber length with the tendon at its slack length.
+pub fn rigid_fiber_length(m: &Millard, mtu_length: f64) -> f64 {
+    let p = &m.params;
+    let along = (mtu_length - p.tendon_slack_length).max(m.min_fiber_length_along_tendon);
+    let h = m.pennation.height;
+    let l = (along * along + h * h).sqrt() / p.optimal_fiber_length;
+    l.clamp(m.min_fiber_length / p.optimal_fiber_length, MAX_NORM_FIBER)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::muscle::millard::MillardParams;
+
+    #[test]
+    fn rigid_tendon_line_is_fiso_fal_fv_plus_passive_by_hand() {
+        let mut p = MillardParams::new("m", 1000.0, 0.1, 0.2, 0.0);
+        p.ignore_tendon_compliance = true;
+        let m = Millard::new(p).unwrap();
+        // l_MTU = l_ts + 1.2 lopt, isometric: fiber at 1.2 lopt, unpennated.
+        let line = rigid_tendon_line(&m, 0.32, 0.0);
+        let (fal, fpe) = (
+            m.curves.active_force_length.value(1.2),
+            m.curves.fiber_force_length.value(1.2),
+        );
+        let fv = m.curves.force_velocity.value(0.0);
+        assert!((line.slope - 1000.0 * fal * fv).abs() < 1e-6, "{line:?}");
+        assert!((line.offset - 1000.0 * fpe).abs() < 1e-6, "{line:?}");
+        assert!((line.fiber - 1.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn slack_only_where_the_shortest_fiber_leaves_the_tendon_slack() {
+        let m = Millard::new(MillardParams::new("m", 1000.0, 0.1, 0.2, 0.0)).unwrap();
+        let edge = 0.2 + m.min_fiber_length_along_tendon;
+        assert!(must_be_slack(&m, edge - 1e-6));
+        assert!(!must_be_slack(&m, edge + 1e-6));
+    }
+}
