@@ -268,7 +268,7 @@ fn an_elastic_policy_drives_the_millard_muscles() {
     let model = mm240_2d();
     let reference = free_walk(&model);
     let spec = PolicySpec::resolve(&fixture("sac.pt"), ActionScale::Symmetric, true).unwrap();
-    let millard = benchmark::elastic_muscles(&model).unwrap().0;
+    let millard = musclebench::solve::ElasticMuscles::of(&model).unwrap().0;
     let r = policy_result(&reference, &spec, Some(millard.clone())).unwrap();
     assert_eq!(r.pipeline, Pipeline::Elastic);
     for (k, (a, m)) in r.activations[0].iter().zip(&millard).enumerate() {
@@ -301,5 +301,52 @@ fn an_elastic_policy_drives_the_millard_muscles() {
             .models
             .iter()
             .any(|m| m == "MM240-2D policy elastic")
+    );
+}
+
+/// A run folder's `run.json` is the spec `mirl train` wrote, whole: a key it never writes (here
+/// a misspelt `elastc`) is refused with the file and the key, not ignored.
+#[test]
+fn a_run_json_with_an_unknown_key_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture("ppo.pt"), dir.path().join("policy.pt")).unwrap();
+    let spec = musclebench::mirl::run::TrainSpec {
+        model: "mm240-2d".into(),
+        reference: "schwartz2008:Free".into(),
+        reward: "hyfydy-il".into(),
+        reward_config: None,
+        algo: "ppo".into(),
+        elastic: true,
+        envs: 1,
+        updates: 1,
+        ppo: musclebench::mirl::ppo::PpoConfig::default(),
+    };
+    let run = dir.path().join("run.json");
+    let written = serde_json::to_value(&spec).unwrap();
+    let mut keys: Vec<&str> = written
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    keys.sort();
+    let mut listed = musclebench::mirl::spec::RUN_KEYS.to_vec();
+    listed.sort();
+    assert_eq!(
+        keys, listed,
+        "the reader's keys are what `mirl train` writes"
+    );
+    std::fs::write(&run, written.to_string()).unwrap();
+    let resolved = PolicySpec::resolve(dir.path(), ActionScale::Unit, false).unwrap();
+    assert!(resolved.elastic, "the run's own `elastic` is read");
+    let mut json: serde_json::Value = serde_json::to_value(&spec).unwrap();
+    json["elastc"] = serde_json::json!(false);
+    std::fs::write(&run, json.to_string()).unwrap();
+    let message = PolicySpec::resolve(dir.path(), ActionScale::Unit, false)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("run.json") && message.contains("elastc"),
+        "{message}"
     );
 }

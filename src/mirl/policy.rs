@@ -16,6 +16,7 @@ use super::MirlError;
 /// Running mean and variance of observations (Chan et al.'s parallel update), as
 /// Stable-Baselines3's VecNormalize; normalised values are clipped to +-10.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Normalizer {
     pub mean: Vec<f64>,
     pub var: Vec<f64>,

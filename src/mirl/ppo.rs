@@ -11,6 +11,7 @@ use super::policy::{ActorCritic, Normalizer, excitations, tensor, values};
 use super::vec_env::{EpisodeStats, VecEnv};
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PpoConfig {
     /// Steps per environment per update.
     pub steps_per_env: usize,

@@ -13,6 +13,7 @@ use super::ppo::UpdateStats;
 use super::vec_env::{EpisodeStats, VecEnv};
 
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SacConfig {
     /// Steps per environment between gradient phases, and gradient steps per transition.
     pub steps_per_env: usize,

@@ -66,11 +66,7 @@ impl PolicySpec {
             }
             let run = path.join("run.json");
             let trained_elastic = match std::fs::read_to_string(&run) {
-                Ok(text) => serde_json::from_str::<serde_json::Value>(&text)
-                    .map_err(|e| bad(&run, &e))?
-                    .get("elastic")
-                    .and_then(serde_json::Value::as_bool)
-                    .ok_or_else(|| bad(&run, &"no boolean `elastic`"))?,
+                Ok(text) => run_elastic(&text).map_err(|e| bad(&run, &e))?,
                 Err(_) => elastic,
             };
             return Ok(PolicySpec {
@@ -97,4 +93,33 @@ impl PolicySpec {
             "policy"
         }
     }
+}
+
+/// The keys of `mirl train`'s run.json (`run::TrainSpec`'s fields).
+pub const RUN_KEYS: [&str; 9] = [
+    "model",
+    "reference",
+    "reward",
+    "reward_config",
+    "algo",
+    "elastic",
+    "envs",
+    "updates",
+    "ppo",
+];
+
+/// A run.json's `elastic`, the whole file checked for keys `mirl train` never writes.
+fn run_elastic(text: &str) -> Result<bool, String> {
+    let json: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    let object = json.as_object().ok_or("not a JSON object")?;
+    if let Some(key) = object.keys().find(|k| !RUN_KEYS.contains(&k.as_str())) {
+        return Err(format!(
+            "unknown key `{key}` (a run.json has {})",
+            RUN_KEYS.join(", ")
+        ));
+    }
+    object
+        .get("elastic")
+        .and_then(serde_json::Value::as_bool)
+        .ok_or_else(|| "no boolean `elastic`".into())
 }
