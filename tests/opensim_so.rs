@@ -6,55 +6,14 @@
 //! free coordinate).
 
 mod common;
+use common::opensim::{pearson, read_csv, run_trial};
 use common::{opensim_reference, shared_data};
 
-use musclebench::benchmark::{self, Options};
+use musclebench::benchmark::Solver;
 use musclebench::solve::Pipeline;
 
-/// Columns of a CSV with a header line (after `#` comments), by name.
-fn read_csv(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f64>> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
-    let header: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_owned)
-        .collect();
-    let mut cols = vec![Vec::new(); header.len()];
-    for l in lines {
-        for (c, v) in cols.iter_mut().zip(l.split(',')) {
-            c.push(v.parse::<f64>().unwrap());
-        }
-    }
-    header.into_iter().zip(cols).collect()
-}
-
-/// The columns of an OpenSim Storage file, with `time`.
-fn read_sto(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f64>> {
-    let s = opensim_convert::Storage::read(path).unwrap();
-    let mut out: std::collections::BTreeMap<String, Vec<f64>> = s
-        .labels
-        .iter()
-        .cloned()
-        .zip(s.columns.iter().cloned())
-        .collect();
-    out.insert("time".into(), s.time.clone());
-    out
-}
-
-/// Pearson's r.
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt()
-}
-
-/// Runs the data set `dataset` on `osim` with the opensim-so pipeline; the activation and force
-/// tables of its one trial.
+/// Runs the data set on `osim` with the opensim-so pipeline (per frame): its activation and
+/// force tables.
 fn run_so(
     dir: &std::path::Path,
     dataset: &std::path::Path,
@@ -63,32 +22,7 @@ fn run_so(
     std::collections::BTreeMap<String, Vec<f64>>,
     std::collections::BTreeMap<String, Vec<f64>>,
 ) {
-    let out = dir.join("out");
-    let options = Options {
-        dataset: dataset.display().to_string(),
-        models: vec![osim.display().to_string()],
-        pipelines: Some(vec![Pipeline::OpenSimSo]),
-        out: out.clone(),
-        ..Options::default()
-    };
-    benchmark::run(&options, &|_| {}).unwrap();
-    let trial = std::fs::read_dir(out.join("trials"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
-    let find = |suffix: &str| {
-        std::fs::read_dir(&trial)
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .find(|p| p.to_string_lossy().ends_with(suffix))
-            .unwrap()
-    };
-    (
-        read_sto(&find("opensim-so_activation.sto")),
-        read_sto(&find("opensim-so_force.sto")),
-    )
+    run_trial(dir, dataset, osim, Pipeline::OpenSimSo, Solver::Frame)
 }
 
 /// Every muscle within `rmse` of OpenSim, r >= `r_min` for every muscle OpenSim activates above

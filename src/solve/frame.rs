@@ -121,6 +121,8 @@ pub(crate) struct Redundancy<'a> {
     pub loads: Option<&'a MeasuredLoads>,
     /// Elastic equilibria evaluated with a rigid tendon because they had no solution.
     pub fallbacks: usize,
+    /// Where `Some`, every QP solved is kept (the solver bench's instances).
+    pub recorded: Option<Vec<BoxQp>>,
 }
 
 /// Per independent DoF: its row name (a free joint's components `_tx` .. `_rz`, world-frame
@@ -260,6 +262,7 @@ impl<'a> Redundancy<'a> {
             jp: vec![0.0; 3 * nv],
             warm: None,
             warm_mu: None,
+            recorded: None,
             simulated_ground: false,
             root: None,
             loads: None,
@@ -570,6 +573,9 @@ impl<'a> Redundancy<'a> {
                 lower: lower.clone(),
                 upper: upper.clone(),
             };
+            if let Some(r) = self.recorded.as_mut() {
+                r.push(qp.clone());
+            }
             let (mut s, mu) = qp.solve_dual(self.warm_mu.as_deref(), 60);
             if s.converged {
                 self.warm_mu = Some(mu);

@@ -8,6 +8,7 @@ use super::fiber::{Fiber, Fibers, equilibrium_fiber, step_fiber};
 use super::frame::{FrameInput, FrameSolution, Redundancy, held_dofs};
 use super::loads::MeasuredLoads;
 use super::problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, excitation};
+use super::qp::BoxQp;
 use crate::retarget::Reference;
 
 /// How far (in activation) from its tangent's point an elastic muscle's state is advanced by
@@ -87,10 +88,32 @@ pub fn inverse_with_loads(
     options: &InverseOptions,
     loads: Option<&MeasuredLoads>,
 ) -> Result<InverseResult, SolveError> {
+    solve_frames(reference, pipeline, elastic, options, loads, false).map(|r| r.0)
+}
+
+/// [`inverse`], with every QP it solved, frame by frame (the instances of the QP bench).
+pub fn inverse_qps(
+    reference: &Reference,
+    pipeline: Pipeline,
+    elastic: Option<&ElasticMuscles>,
+    options: &InverseOptions,
+) -> Result<(InverseResult, Vec<BoxQp>), SolveError> {
+    solve_frames(reference, pipeline, elastic, options, None, true)
+}
+
+fn solve_frames(
+    reference: &Reference,
+    pipeline: Pipeline,
+    elastic: Option<&ElasticMuscles>,
+    options: &InverseOptions,
+    loads: Option<&MeasuredLoads>,
+    record: bool,
+) -> Result<(InverseResult, Vec<BoxQp>), SolveError> {
     let started = std::time::Instant::now();
     let model = &reference.model;
     let mut red = Redundancy::new(model, reference.fps, pipeline, elastic, options)?;
     red.loads = loads;
+    red.recorded = record.then(Vec::new);
     // In a recorded trial a coordinate the IK never moves is held by its joint, as OpenSim leaves
     // a locked coordinate out of its constraints (a walk's ground reaction is the QP's own, and
     // keeps every row; see docs/method.md).
@@ -148,5 +171,5 @@ pub fn inverse_with_loads(
     }
     out.equilibrium_fallbacks = red.fallbacks;
     out.seconds = started.elapsed().as_secs_f64();
-    Ok(out)
+    Ok((out, red.recorded.take().unwrap_or_default()))
 }

@@ -39,7 +39,7 @@ pub mod qp;
 pub mod track;
 
 pub use collocation::{Hessian, TrajectoryOptions, TrajectoryReport, trajectory};
-pub use inverse::{inverse, inverse_with_loads};
+pub use inverse::{inverse, inverse_qps, inverse_with_loads};
 pub use loads::MeasuredLoads;
 pub use problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline};
 pub use track::{TrackOptions, TrackReport, track, track_with_loads};

@@ -1,6 +1,8 @@
 //! Models written for the tests (synthetic, named so) and shared helpers.
 #![allow(dead_code)]
 
+pub mod opensim;
+
 /// A planar two-link arm (hinges about z) with two spatial tendons, each driven by a muscle:
 /// `shoulder_muscle` from world site w=(0, H, 0) to site a on the upper arm at (A1, 0, 0), and
 /// `elbow_flexor` from a to site b on the forearm at (B, 0, 0). `hand` sits at the forearm's tip.
