@@ -11,8 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use musclebench::retarget::{fit, source, trial};
-use musclebench::solve::{self, InverseOptions, MeasuredLoads, Pipeline};
+use musclebench::solve::{self, InverseOptions, Pipeline};
 use musclebench::{models, sim::Model};
 
 fn shared(rel: &str) -> PathBuf {
@@ -31,32 +30,8 @@ fn subject01_loads() -> PathBuf {
 /// Our frames per second on one core (best of `rounds`), and the frame count.
 fn ours(osim: &Path, ik: &Path, loads: &Path, rounds: usize) -> (f64, usize) {
     let model = Model::from_file(models::resolve(osim.to_str().unwrap()).unwrap()).unwrap();
-    let storage = opensim_convert::Storage::read(ik).unwrap();
-    let map = source::read_map(source::OPENSIM_COORDINATES, "built-in").unwrap();
-    let input = trial::TrialInput {
-        storage: &storage,
-        label: "ik",
-        map: &map,
-        osim_ranges: None,
-        cutoff: trial::DEFAULT_CUTOFF_HZ,
-    };
-    let weights = fit::read_match(fit::DEFAULT_MATCH, "default").unwrap();
-    let run = trial::trial_reference(&model, &model, &input, &weights).unwrap();
-    let external = opensim_convert::ExternalLoads::read(loads).unwrap();
-    let data_path = external.datafile.clone().unwrap();
-    let data = opensim_convert::Storage::read(&data_path).unwrap();
-    let bound = external.bind(&data, &data_path).unwrap();
-    let lab = run.reference.lab.unwrap();
-    let measured = MeasuredLoads::new(&model, bound, &Default::default(), lab).unwrap();
-    // Frames the loads cover (subject02's end before its IK does).
-    let mut reference = run.reference;
-    let (_, end) = measured.span();
-    let keep = (0..reference.qpos.len())
-        .take_while(|&k| reference.start + k as f64 / reference.fps <= end + 1e-9)
-        .count();
-    reference.qpos.truncate(keep);
-    reference.qvel.truncate(keep);
-    reference.qacc.truncate(keep);
+    let (reference, measured) = musclebench::benchmark::recorded_trial(&model, ik, loads).unwrap();
+    let keep = reference.qpos.len();
     let elastic = musclebench::solve::ElasticMuscles::of(&model).unwrap();
     let options = InverseOptions::default();
     let one = rayon::ThreadPoolBuilder::new()

@@ -26,6 +26,7 @@ mod recorded;
 mod results;
 use inputs::{Inputs, SCALED};
 use policy::{check_policies, roll_out_policy};
+pub use recorded::recorded_trial;
 use recorded::{Recorded, TrialRun};
 pub use results::{Diagnostics, frame_ranges};
 use results::{diagnostics, waveforms};

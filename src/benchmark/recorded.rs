@@ -95,6 +95,46 @@ impl<'a> Recorded<'a> {
     }
 }
 
+/// A recorded trial on `model` as an OpenSim user runs one outside a data set: the IK file
+/// posed on the model (OpenSim's coordinate filter) and the ExternalLoads file, kept to the
+/// frames the loads cover (the benchmarks and the solver checks use it).
+pub fn recorded_trial(
+    model: &Model,
+    ik: &std::path::Path,
+    loads: &std::path::Path,
+) -> Result<(Reference, MeasuredLoads), BenchmarkError> {
+    let storage = opensim_convert::Storage::read_finite(ik).map_err(RetargetError::from)?;
+    let map = source::read_map(source::OPENSIM_COORDINATES, "built-in OpenSim map")?;
+    let label = ik.display().to_string();
+    let input = TrialInput {
+        storage: &storage,
+        label: &label,
+        map: &map,
+        osim_ranges: None,
+        cutoff: crate::retarget::trial::DEFAULT_CUTOFF_HZ,
+    };
+    let weights = crate::retarget::fit::read_match(crate::retarget::fit::DEFAULT_MATCH, "default")?;
+    let run = trial_reference(model, model, &input, &weights)?;
+    let invalid =
+        |e: &dyn std::fmt::Display| BenchmarkError::Invalid(format!("{}: {e}", loads.display()));
+    let external = opensim_convert::ExternalLoads::read(loads).map_err(|e| invalid(&e))?;
+    let data_path = external
+        .datafile
+        .clone()
+        .ok_or_else(|| invalid(&"no <datafile>"))?;
+    let data = Storage::read(&data_path).map_err(RetargetError::from)?;
+    let bound = external.bind(&data, &data_path).map_err(|e| invalid(&e))?;
+    let lab = run
+        .reference
+        .lab
+        .expect("recorded references have a lab frame");
+    let measured = MeasuredLoads::new(model, bound, &Default::default(), lab)?;
+    let mut reference = run.reference;
+    let from = reference.start;
+    keep_span(&mut reference, (from, measured.span().1));
+    Ok((reference, measured))
+}
+
 /// Keeps the frames within `span` (s): a trial runs where its IK and loads overlap.
 fn keep_span(r: &mut Reference, (from, to): (f64, f64)) {
     let t = |k: usize| r.start + k as f64 / r.fps;

@@ -34,6 +34,12 @@ unsafe extern "C" {
     fn AddIpoptNumOption(problem: *mut c_void, key: *const c_char, val: f64) -> bool;
     fn AddIpoptIntOption(problem: *mut c_void, key: *const c_char, val: c_int) -> bool;
     fn SetIntermediateCallback(problem: *mut c_void, cb: Eval) -> bool;
+    fn SetIpoptProblemScaling(
+        problem: *mut c_void,
+        obj_scaling: f64,
+        x_scaling: *mut f64,
+        g_scaling: *mut f64,
+    ) -> bool;
     fn IpoptSolve(
         problem: *mut c_void,
         x: *mut f64,
@@ -66,6 +72,33 @@ pub trait Nlp: Sync {
     }
     /// obj_factor * Hess f + sum_i lambda_i Hess g_i, in `hessian_structure`'s order.
     fn hessian_values(&self, _x: &[f64], _obj_factor: f64, _lambda: &[f64], _values: &mut [f64]) {}
+    /// Each variable's scale (IPOPT solves in s_j x_j), where some variables' units hide how
+    /// strongly the problem depends on them; None for IPOPT's own gradient-based scaling.
+    fn variable_scaling(&self) -> Option<Vec<f64>> {
+        None
+    }
+}
+
+/// IPOPT's gradient-based scaling (`nlp_scaling_max_gradient` 100) of the objective and each
+/// constraint at the start, taken in the variables scaled by `xs`: what IPOPT itself does when
+/// it scales, for the problem IPOPT is then given.
+fn gradient_based_scaling(nlp: &dyn Nlp, xs: &[f64], jac: &[(usize, usize)]) -> (f64, Vec<f64>) {
+    const MAX_GRADIENT: f64 = 100.0;
+    let scale = |largest: f64| (MAX_GRADIENT / largest).min(1.0);
+    let x = nlp.start();
+    let mut grad = vec![0.0; x.len()];
+    nlp.gradient(&x, &mut grad);
+    let obj = grad
+        .iter()
+        .zip(xs)
+        .fold(0.0_f64, |m, (g, s)| m.max((g / s).abs()));
+    let mut values = vec![0.0; jac.len()];
+    nlp.jacobian_values(&x, &mut values);
+    let mut rows = vec![0.0_f64; nlp.constraints()];
+    for (&(r, c), v) in jac.iter().zip(&values) {
+        rows[r] = rows[r].max((v / xs[c]).abs());
+    }
+    (scale(obj), rows.into_iter().map(scale).collect())
 }
 
 /// IPOPT's `ApplicationReturnStatus`.
@@ -322,6 +355,12 @@ pub fn solve(nlp: &dyn Nlp, options: &[(&str, Value)]) -> Result<Solution, Strin
     }
     let mut all: Vec<(&str, Value)> =
         vec![("print_level", Value::Int(0)), ("sb", Value::Str("yes"))];
+    if let Some(mut xs) = nlp.variable_scaling().filter(|xs| xs.len() == n) {
+        let (obj, mut gs) = gradient_based_scaling(nlp, &xs, &ctx.jac);
+        // SAFETY: `problem` is live; the arrays have n and m entries and are copied.
+        unsafe { SetIpoptProblemScaling(problem, obj, xs.as_mut_ptr(), gs.as_mut_ptr()) };
+        all.push(("nlp_scaling_method", Value::Str("user-scaling")));
+    }
     if ctx.hess.is_none() {
         all.push(("hessian_approximation", Value::Str("limited-memory")));
     }

@@ -36,6 +36,7 @@ pub mod ipopt;
 pub mod loads;
 pub mod problem;
 pub mod qp;
+mod rows;
 pub mod track;
 
 pub use collocation::{Hessian, TrajectoryOptions, TrajectoryReport, trajectory};

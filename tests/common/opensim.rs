@@ -85,3 +85,22 @@ pub fn run_trial(
         read_sto(&find(&format!("{}_force.sto", pipeline.name()))),
     )
 }
+
+/// A recorded trial on `osim`'s converted model, through the library
+/// (`benchmark::recorded_trial`): the model, the reference and the measured loads.
+pub fn recorded_trial(
+    osim: &std::path::Path,
+    ik: &std::path::Path,
+    loads: &std::path::Path,
+) -> (
+    musclebench::sim::Model,
+    musclebench::retarget::Reference,
+    musclebench::solve::MeasuredLoads,
+) {
+    let model = musclebench::sim::Model::from_file(
+        musclebench::models::resolve(osim.to_str().unwrap()).unwrap(),
+    )
+    .unwrap();
+    let (reference, loads) = benchmark::recorded_trial(&model, ik, loads).unwrap();
+    (model, reference, loads)
+}

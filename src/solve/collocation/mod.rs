@@ -262,11 +262,22 @@ pub fn trajectory<'a>(
         Tendon::Elastic(ms) => ms.iter().map(|m| (m.min_activation, 1.0)).collect(),
         Tendon::Rigid => vec![(0.0, 1.0); red.muscles.len()],
     };
-    let row_weight: Vec<f64> = red
-        .root_rows
-        .iter()
-        .filter(|&&root| !root)
-        .map(|_| options.row_weight(pipeline, false))
+    // A joint row that no muscle and no contact acts on anywhere in the motion (a trunk joint
+    // of a model without trunk muscles) has its reserve fixed by its balance; priced, that
+    // constant would swamp the muscles' terms in IPOPT's scaling and convergence test.
+    let acted_on = |j: usize| {
+        nodes
+            .iter()
+            .any(|n| !n.arms[j].is_empty() || !n.contact_columns[j].is_empty())
+    };
+    let row_weight: Vec<f64> = (0..red.root_rows.iter().filter(|&&root| !root).count())
+        .map(|j| {
+            if acted_on(j) {
+                options.row_weight(pipeline, false)
+            } else {
+                0.0
+            }
+        })
         .collect();
     let root_rows = red.root_rows.iter().filter(|&&root| root).count();
     let w2 = red.weight * red.weight;

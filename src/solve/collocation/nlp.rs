@@ -237,6 +237,10 @@ impl Nlp for Trajectory<'_> {
         Trajectory::variables(self)
     }
 
+    fn variable_scaling(&self) -> Option<Vec<f64>> {
+        self.fiber_scaling()
+    }
+
     fn constraints(&self) -> usize {
         Trajectory::constraints(self)
     }

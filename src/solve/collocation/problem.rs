@@ -370,6 +370,31 @@ impl<'a> Trajectory<'a> {
         self.start = x;
     }
 
+    /// Scales of the fiber states and velocities for IPOPT: l~ in units of the tendon's strain
+    /// at Fiso (l_ts e0 / l_opt), so that the tendon's stiffness is O(1) in them however stiff
+    /// the tendon. In l~ itself the equilibrium's slope grows as the compliance goes to zero,
+    /// and IPOPT did not converge at 1/100 of OpenSim's compliance.
+    pub(super) fn fiber_scaling(&self) -> Option<Vec<f64>> {
+        let Tendon::Elastic(ms) = self.tendon else {
+            return None;
+        };
+        let mut xs = vec![1.0; self.variables()];
+        for k in 0..self.nodes.len() {
+            let lay = self.layout(k);
+            for (m, mus) in ms.iter().enumerate() {
+                if self.nodes[k].millard_line[m].is_some() {
+                    continue;
+                }
+                let p = &mus.params;
+                let strain =
+                    p.tendon_slack_length * p.curves.tendon_force_length.strain_at_one_norm_force;
+                let s = p.optimal_fiber_length / strain;
+                xs[lay.l + m] = s;
+            }
+        }
+        Some(xs)
+    }
+
     /// x_l, x_u.
     pub(super) fn variable_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let nv = self.variables();
