@@ -370,10 +370,10 @@ impl<'a> Trajectory<'a> {
         self.start = x;
     }
 
-    /// Scales of the fiber states and velocities for IPOPT: l~ in units of the tendon's strain
-    /// at Fiso (l_ts e0 / l_opt), so that the tendon's stiffness is O(1) in them however stiff
-    /// the tendon. In l~ itself the equilibrium's slope grows as the compliance goes to zero,
-    /// and IPOPT did not converge at 1/100 of OpenSim's compliance.
+    /// Scales of the fiber states for IPOPT: l~ in units of the tendon's strain at Fiso
+    /// (l_ts e0 / l_opt), so that the tendon's stiffness is O(1) in them however stiff the
+    /// tendon (in l~ itself the equilibrium's slope grows as the compliance goes to zero). The
+    /// fiber velocities stay unscaled: scaled alike, the stiffened solves took more iterations.
     pub(super) fn fiber_scaling(&self) -> Option<Vec<f64>> {
         let Tendon::Elastic(ms) = self.tendon else {
             return None;
