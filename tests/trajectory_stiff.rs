@@ -35,17 +35,26 @@ fn scaled(muscles: &ElasticMuscles, compliance: Option<f64>) -> ElasticMuscles {
     )
 }
 
-#[test]
-#[ignore = "IPOPT does not converge at 1/100 of OpenSim's compliance yet (issue #21, docs/method.md)"]
-fn elastic_tends_to_the_rigid_tendon_solution_as_the_tendon_stiffens() {
+/// subject01's walk on its converted model, with OpenSim's example loads (the README's example).
+fn subject01() -> (
+    musclebench::sim::Model,
+    musclebench::retarget::Reference,
+    musclebench::solve::MeasuredLoads,
+) {
     let dir = shared_data("opensim-models/Gait10dof18musc");
     let loads = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("docs/examples/subject01/subject01_walk_grf.xml");
-    let (model, reference, measured) = recorded_trial(
+    recorded_trial(
         &dir.join("subject01.osim"),
         &dir.join("subject01_walk_IK.mot"),
         &loads,
-    );
+    )
+}
+
+#[test]
+#[ignore = "IPOPT does not converge at 1/100 of OpenSim's compliance yet (issue #21, docs/method.md)"]
+fn elastic_tends_to_the_rigid_tendon_solution_as_the_tendon_stiffens() {
+    let (model, reference, measured) = subject01();
     let muscles = ElasticMuscles::of(&model).unwrap();
     assert!(muscles.0.iter().all(|m| !m.params.ignore_tendon_compliance));
     let (options, settings) = (InverseOptions::default(), TrajectoryOptions::default());
@@ -92,14 +101,7 @@ fn elastic_tends_to_the_rigid_tendon_solution_as_the_tendon_stiffens() {
 #[ignore = "the largest gap is 0.15 Fiso (issue #21, docs/method.md)"]
 fn the_elastic_solution_integrates_forward_to_its_own_tendon_forces() {
     use musclebench::muscle::millard::{MuscleState, Tolerance, drive::Sampled};
-    let dir = shared_data("opensim-models/Gait10dof18musc");
-    let loads = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("docs/examples/subject01/subject01_walk_grf.xml");
-    let (model, reference, measured) = recorded_trial(
-        &dir.join("subject01.osim"),
-        &dir.join("subject01_walk_IK.mot"),
-        &loads,
-    );
+    let (model, reference, measured) = subject01();
     let muscles = ElasticMuscles::of(&model).unwrap();
     let r = solve::trajectory(
         &reference,
