@@ -108,3 +108,59 @@ fn spatiotemporal_means_are_hofs_dimensionless_triplet() {
     let speeds: Vec<f64> = data.bins.iter().map(|b| b.gait.unwrap().speed).collect();
     assert!(speeds.windows(2).all(|w| w[0] < w[1]), "{speeds:?}");
 }
+
+#[test]
+fn sagittal_moments_agree_with_pycgm2s_json_export() {
+    let dir = schwartz2008::provision_files(
+        &musclebench::models::cache_dir(),
+        &musclebench::provision::Pip::from_env(),
+    )
+    .unwrap();
+    let data = schwartz2008::read(&schwartz2008::xls_path(&dir)).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(schwartz2008::json_path(&dir)).unwrap())
+            .unwrap();
+    let pairs = [
+        ("Hip Ext/Flexion", "HipMoment"),
+        ("Knee Ext/Flexion", "KneeMoment"),
+        ("Ankle Dorsi/Plantarflexion", "AnkleMoment"),
+    ];
+    for (b, bin) in data.bins.iter().enumerate() {
+        let key = BINS[b].replace(' ', "");
+        for (xls_name, json_name) in pairs {
+            // The JSON holds [pct, mean - sd, mean + sd] in N mm/kg for the sagittal component X.
+            let rows = json["Schwartz2008"][&key][json_name]["X"]
+                .as_array()
+                .unwrap();
+            let band = &bin.moments[xls_name];
+            assert_eq!((rows.len(), band.mean.len()), (51, 51), "{key} {xls_name}");
+            for (k, r) in rows.iter().enumerate() {
+                let mid = 0.5e-3 * (r[1].as_f64().unwrap() + r[2].as_f64().unwrap());
+                assert!(
+                    (band.mean[k] - mid).abs() < 2e-3,
+                    "{key} {xls_name} at {k}: {} vs {mid}",
+                    band.mean[k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn both_legs_ground_reaction_averages_one_body_weight() {
+    // Over a periodic cycle the centre of mass does not accelerate on average, so the two legs'
+    // vertical reactions (the ipsilateral curve and itself half a cycle later) average 1 body
+    // weight and the fore-aft ones 0.
+    let data = schwartz2008::load().unwrap();
+    for bin in &data.bins {
+        let both = |ch: &str| {
+            let m = &bin.grf[ch].mean;
+            assert_eq!(m.len(), 51, "{} {ch}", bin.name);
+            (0..50).map(|k| m[k] + m[(k + 25) % 50]).sum::<f64>() / 50.0
+        };
+        let vertical = both(musclebench::io::gaitdata::GRF_VERTICAL);
+        let fore_aft = both(musclebench::io::gaitdata::GRF_FORE_AFT);
+        assert!((vertical - 1.0).abs() < 0.02, "{}: {vertical}", bin.name);
+        assert!(fore_aft.abs() < 0.02, "{}: {fore_aft}", bin.name);
+    }
+}

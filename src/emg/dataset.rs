@@ -589,6 +589,8 @@ fn bins(f: &File, g: &Gathered) -> Vec<SpeedBin> {
             emg: of(&g.emg, name),
             angles: of(&g.angles, name),
             gait: None,
+            grf: BTreeMap::new(),
+            moments: BTreeMap::new(),
         })
         .collect()
 }

@@ -1,7 +1,8 @@
 //! Falisse et al. (2019), one subject, 11 overground trials at natural speed (MIT licence), as
 //! exported to `falisse2019_subject1_11trials_100pts.csv` in ../shared/data/falisse2019: per
 //! trial, 100 points (0..99 % of the right gait cycle) of 14 EMG envelopes (absolute units) and
-//! hip_flexion, knee_angle (negative in flexion), ankle_angle in degrees. Channels missing in a
+//! hip_flexion, knee_angle (negative in flexion), ankle_angle in degrees, and the right foot's
+//! ground reaction (grf_Fore-aft, grf_Vertical, grf_Lateral, percent of body weight). Channels missing in a
 //! trial are empty there; the mean is over the trials that have the channel. One speed bin,
 //! `Natural`.
 
@@ -10,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use super::IoError;
 use super::csv::Table;
-use super::gaitdata::{Band, SpeedBin};
+use super::gaitdata::{Band, GRF_FORE_AFT, GRF_VERTICAL, SpeedBin};
 
 /// The data set's single speed bin.
 pub const BIN: &str = "Natural";
@@ -26,6 +27,24 @@ pub fn default_path() -> PathBuf {
 pub struct Falisse2019 {
     pub bin: SpeedBin,
     pub trials_per_channel: BTreeMap<String, usize>,
+}
+
+/// What a column holds.
+enum Kind {
+    Emg,
+    Angle,
+    Grf,
+}
+
+/// The ground-reaction column `header` under Schwartz 2008's channel names (`Lateral` has no
+/// Schwartz counterpart and keeps its own).
+fn grf_channel(header: &str) -> Option<&'static str> {
+    match header {
+        "grf_Fore-aft" => Some(GRF_FORE_AFT),
+        "grf_Vertical" => Some(GRF_VERTICAL),
+        "grf_Lateral" => Some("Lateral"),
+        _ => None,
+    }
 }
 
 /// Reads the CSV export.
@@ -57,12 +76,16 @@ pub fn read(path: &Path) -> Result<Falisse2019, IoError> {
     let grid: Vec<f64> = rows_of(&order[0]).into_iter().map(|r| pct[r]).collect();
     let mut emg = BTreeMap::new();
     let mut angles = BTreeMap::new();
+    let mut grf = BTreeMap::new();
     let mut counts = BTreeMap::new();
     for (c, h) in t.headers.iter().enumerate() {
-        let (name, is_angle) = if let Some(m) = h.strip_prefix("emg_") {
-            (m.to_owned(), false)
+        // Angles to radians, ground reactions from percent to body weights.
+        let (name, kind, scale) = if let Some(m) = h.strip_prefix("emg_") {
+            (m.to_owned(), Kind::Emg, 1.0)
         } else if ["hip_flexion", "knee_angle", "ankle_angle"].contains(&h.as_str()) {
-            (h.clone(), true)
+            (h.clone(), Kind::Angle, 1f64.to_radians())
+        } else if let Some(ch) = grf_channel(h) {
+            (ch.to_owned(), Kind::Grf, 0.01)
         } else {
             continue;
         };
@@ -75,7 +98,7 @@ pub fn read(path: &Path) -> Result<Falisse2019, IoError> {
                     if t.rows[r][c].is_empty() {
                         Ok(f64::NAN)
                     } else {
-                        t.number(r, c)
+                        t.number(r, c).map(|x| x * scale)
                     }
                 })
                 .collect::<Result<_, _>>()?;
@@ -91,18 +114,14 @@ pub fn read(path: &Path) -> Result<Falisse2019, IoError> {
                     ),
                 });
             }
-            trials.push(if is_angle {
-                v.iter().map(|d| d.to_radians()).collect()
-            } else {
-                v
-            });
+            trials.push(v);
         }
         let (band, n) = Band::across(grid.clone(), &trials);
         counts.insert(name.clone(), n);
-        if is_angle {
-            angles.insert(name, band)
-        } else {
-            emg.insert(name, band)
+        match kind {
+            Kind::Emg => emg.insert(name, band),
+            Kind::Angle => angles.insert(name, band),
+            Kind::Grf => grf.insert(name, band),
         };
     }
     Ok(Falisse2019 {
@@ -111,6 +130,8 @@ pub fn read(path: &Path) -> Result<Falisse2019, IoError> {
             name: BIN.into(),
             emg,
             angles,
+            grf,
+            moments: BTreeMap::new(),
         },
         trials_per_channel: counts,
     })

@@ -22,7 +22,16 @@ pub struct SpeedBin {
     pub angles: BTreeMap<String, Band>,
     /// Spatiotemporal means, where the data set gives them.
     pub gait: Option<GaitParams>,
+    /// The ipsilateral leg's ground reaction over its own cycle, in body weights, where the
+    /// data set gives it: [`GRF_FORE_AFT`] (anterior positive) and [`GRF_VERTICAL`].
+    pub grf: BTreeMap<String, Band>,
+    /// Internal joint moments in N m/kg, where the data set gives them, under its own names.
+    pub moments: BTreeMap<String, Band>,
 }
+
+/// The ground-reaction channels, as Schwartz 2008 names them.
+pub const GRF_FORE_AFT: &str = "Anterior/Posterior";
+pub const GRF_VERTICAL: &str = "Vertical";
 
 /// Bin means of the spatiotemporal parameters, dimensionless after Hof (1996): speed
 /// v / sqrt(g L), cadence (steps/s) sqrt(L / g), step length / L, with L the leg length.

@@ -68,6 +68,8 @@ pub fn read(path: &Path) -> Result<SpeedBin, IoError> {
         emg,
         angles: BTreeMap::new(),
         gait: None,
+        grf: BTreeMap::new(),
+        moments: BTreeMap::new(),
     })
 }
 

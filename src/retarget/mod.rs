@@ -548,6 +548,8 @@ fn falisse_walk_bin() -> Result<SpeedBin, RetargetError> {
         emg: data.bin.emg,
         angles,
         gait: None,
+        grf: data.bin.grf,
+        moments: BTreeMap::new(),
     })
 }
 
@@ -607,5 +609,7 @@ pub fn walk_bin(bin: &SpeedBin) -> Result<SpeedBin, RetargetError> {
         emg: bin.emg.clone(),
         angles,
         gait,
+        grf: bin.grf.clone(),
+        moments: bin.moments.clone(),
     })
 }
