@@ -140,6 +140,7 @@ fn arm_flexion(force: f64, acceleration: f64) -> Reference {
         fit_seconds_per_frame: 0.0,
         start: 0.0,
         lab: None,
+        carry: None,
     }
 }
 

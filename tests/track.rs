@@ -79,7 +79,7 @@ fn mm240_2d_tracks_the_walk_and_the_ground_carries_its_weight() {
 
 #[test]
 fn without_feedback_mm240_3d_falls_and_the_report_says_when() {
-    let reference = walk("mm240-3d", 2, 50);
+    let reference = walk("mm240-3d", 6, 50);
     let open_loop = TrackOptions {
         kp: 0.0,
         kv: 0.0,

@@ -4,7 +4,8 @@
 use crate::retarget::Reference;
 use crate::retarget::convention;
 use crate::retarget::trial::Route;
-use crate::score::{map::ChannelMap, table::Waveforms};
+use crate::score::map::ChannelMap;
+use crate::score::table::{Waveforms, moment_series};
 use crate::solve::InverseResult;
 
 /// Per model, pipeline and bin (or recorded trial): what the solve needed.
@@ -39,6 +40,16 @@ pub struct Diagnostics {
     pub residual_force_max_n: f64,
     pub residual_moment_rms_nm: f64,
     pub residual_moment_max_nm: f64,
+    /// The largest root residual force component, RMS over frames, over body weight.
+    pub residual_force_rms_bw: f64,
+    /// Lowest vertical centre-of-mass acceleration of the motion (m/s^2; -9.81 is free fall:
+    /// below it no ground reaction can produce the motion).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_com_acceleration: Option<f64>,
+    /// How the ground carries a walk: its feet against the ground and its reaction against the
+    /// data set's (`retarget::carry`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub walk: Option<crate::retarget::carry::CarryReport>,
     /// Mean vertical ground reaction over body weight.
     pub mean_vertical_grf_bw: f64,
     pub qp_failures: usize,
@@ -139,6 +150,23 @@ pub(super) fn channels(
             add(&j.coordinate, &|f| sign * qpos[f][adr]);
         }
     }
+    // Net joint moments per kg, in the same convention as the angles.
+    let mass = reference.model.total_mass();
+    for j in map.moments.values() {
+        let (Some(id), Some(row)) = (
+            reference.model.index().joint(&j.coordinate),
+            result.rows.iter().position(|r| *r == j.coordinate),
+        ) else {
+            continue;
+        };
+        if result.net.len() < result.activations.len() {
+            continue;
+        }
+        let sign = convention::flexion_sign(&reference.model, id);
+        add(&moment_series(&j.coordinate), &|f| {
+            sign * result.net[f][row] / mass
+        });
+    }
 }
 
 pub(super) fn diagnostics(
@@ -190,6 +218,11 @@ pub(super) fn diagnostics(
         residual_force_max_n: max(&force),
         residual_moment_rms_nm: rms(&moment),
         residual_moment_max_nm: max(&moment),
+        residual_force_rms_bw: rms(&force) / weight,
+        min_com_acceleration: crate::retarget::carry::com_vertical_acceleration(reference)
+            .ok()
+            .map(|a| a.into_iter().fold(f64::INFINITY, f64::min)),
+        walk: reference.carry,
         mean_vertical_grf_bw: r.vertical_grf.iter().sum::<f64>() / n / weight,
         qp_failures: r.failures.len(),
         equilibrium_fallbacks: r.equilibrium_fallbacks,

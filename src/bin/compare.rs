@@ -254,18 +254,30 @@ fn benchmark(a: RunArgs) -> Result<()> {
     for d in &outcome.diagnostics {
         let what = d.trial.as_deref().unwrap_or(&d.bin);
         eprintln!(
-            "  {:9} {:10} {:9} reserve {:7.3} N m (max {:7.2}), root {:6.1} N {:6.1} N m, GRF {:.2} BW, QP failures {}, {:.2} ms/frame",
+            "  {:9} {:10} {:9} reserve {:7.3} N m (max {:7.2}), root {:6.1} N ({:4.1}% BW) {:6.1} N m, GRF {:.2} BW, QP failures {}, {:.2} ms/frame",
             d.model,
             d.pipeline,
             what,
             d.reserve_rms,
             d.reserve_max,
             d.residual_force_rms_n,
+            100.0 * d.residual_force_rms_bw,
             d.residual_moment_rms_nm,
             d.mean_vertical_grf_bw,
             d.qp_failures,
             d.solve_ms_per_frame
         );
+        if let (Some(a), Some(w)) = (d.min_com_acceleration, &d.walk) {
+            let grf = w.grf_rmse_bw.map_or(String::new(), |(v, f)| {
+                format!(", reaction vs data RMSE {v:.2} / {f:.2} BW (vertical / fore-aft)")
+            });
+            eprintln!(
+                "  {:27} walk: COM acceleration >= {a:.2} m/s^2, lowest foot {:.1} mm deep to {:.1} mm high{grf}",
+                "",
+                1e3 * w.penetration_m,
+                1e3 * w.float_m,
+            );
+        }
         let show = |ranges: &[[usize; 2]]| {
             let parts: Vec<String> = ranges
                 .iter()

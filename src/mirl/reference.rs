@@ -105,6 +105,7 @@ pub fn read_npz(path: &Path, model: &Model, clip: usize) -> Result<Reference, Mi
         fit_seconds_per_frame: f64::NAN,
         start: 0.0,
         lab: None,
+        carry: None,
     })
 }
 

@@ -300,6 +300,7 @@ pub fn policy_result(
         row_translational: Vec::new(),
         residuals: vec![Vec::new(); frames],
         demand: Vec::new(),
+        net: Vec::new(),
         vertical_grf: t.vertical_grf,
         failures: Vec::new(),
         equilibrium_fallbacks: 0,

@@ -5,6 +5,11 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::sim::{Data, GeomShape, Model};
 
+/// A foot point at most this far (m) above the frame's lowest foot point may carry ground
+/// reaction: the carried walk ([`super::carry`]) and the per-frame solve use the same rule.
+/// Swing-foot clearance in walking is 1 to 2 cm, so a wider band would let the swing foot push.
+pub const CONTACT_BAND: f64 = 0.02;
+
 /// Bodies whose geoms make the feet.
 pub const FOOT_BODIES: [&str; 4] = ["calcn_r", "toes_r", "calcn_l", "toes_l"];
 
@@ -18,17 +23,17 @@ pub struct Feet {
 impl Feet {
     /// The feet of `model`; sides without foot bodies stay empty.
     pub fn of(model: &Model) -> Feet {
-        let side = |names: [&str; 2]| {
-            names
+        let geoms = foot_geoms(model);
+        let side = |s: usize| {
+            geoms
                 .iter()
-                .filter_map(|n| model.index().body(n))
-                .flat_map(|b| model.body_geoms(b))
-                .filter(|(g, s)| model.geom_collides(*g) && *s != GeomShape::Other)
-                .collect::<Vec<_>>()
+                .filter(|f| f.side == s)
+                .map(|f| (f.geom, f.shape))
+                .collect()
         };
         Feet {
-            right: side([FOOT_BODIES[0], FOOT_BODIES[1]]),
-            left: side([FOOT_BODIES[2], FOOT_BODIES[3]]),
+            right: side(0),
+            left: side(1),
         }
     }
 
@@ -42,6 +47,37 @@ impl Feet {
         };
         (low(&self.right), low(&self.left))
     }
+}
+
+/// One colliding foot geom.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootGeom {
+    /// 0 right, 1 left.
+    pub side: usize,
+    pub body: usize,
+    pub geom: usize,
+    pub shape: GeomShape,
+}
+
+/// The colliding primitive geoms of the foot bodies, right first.
+pub fn foot_geoms(model: &Model) -> Vec<FootGeom> {
+    FOOT_BODIES
+        .iter()
+        .enumerate()
+        .filter_map(|(i, n)| model.index().body(n).map(|b| (i / 2, b)))
+        .flat_map(|(side, body)| {
+            model
+                .body_geoms(body)
+                .into_iter()
+                .filter(|(g, s)| model.geom_collides(*g) && *s != GeomShape::Other)
+                .map(move |(geom, shape)| FootGeom {
+                    side,
+                    body,
+                    geom,
+                    shape,
+                })
+        })
+        .collect()
 }
 
 /// Lowest world z of one primitive geom, after kinematics.

@@ -12,6 +12,7 @@
 //! MuscleMimic trajectory `.npz` ([`npz::write_npz`]).
 
 mod analysis;
+pub mod carry;
 pub mod clips;
 pub mod convention;
 pub mod fit;
@@ -30,6 +31,7 @@ use std::path::Path;
 use crate::io::gaitdata::{Band, SpeedBin};
 use crate::sim::{JointKind, Model, SimError};
 pub use analysis::Analysis;
+use carry::CarryOptions;
 use fit::{FitOptions, Fitter, Weights, site_poses};
 use walk::Periodic;
 
@@ -50,9 +52,6 @@ pub enum RetargetError {
     Storage(#[from] opensim_convert::storage::StorageError),
 }
 
-/// Harmonics kept in the vertical ground shift.
-const GROUND_HARMONICS: usize = 2;
-
 /// A reference motion on a target model: frames at `fps`, whole gait cycles of
 /// `cycle_frames` frames each, starting at right heel strike.
 #[derive(Debug, Clone)]
@@ -72,6 +71,8 @@ pub struct Reference {
     pub fit_site_rmse: f64,
     /// Largest penetration and float of the lowest foot point after smoothing (m).
     pub ground_error: (f64, f64),
+    /// How the ground carries a walked stride ([`carry`]); None for recorded motion.
+    pub carry: Option<carry::CarryReport>,
     /// Seconds spent fitting per frame.
     pub fit_seconds_per_frame: f64,
     /// Time of the first frame (s): 0 for walks, the recording's own for recorded motion.
@@ -103,11 +104,6 @@ pub(crate) fn progression(model: &Model) -> Result<(usize, f64, usize), Retarget
 
 /// Smooths one stride of a coordinate (periodic samples) with the Fourier series.
 fn smooth(samples: &[f64]) -> Vec<f64> {
-    smooth_to(samples, walk::HARMONICS)
-}
-
-/// Smooths one stride with `harmonics` Fourier harmonics.
-fn smooth_to(samples: &[f64], harmonics: usize) -> Vec<f64> {
     let n = samples.len();
     let mut mean = samples.to_vec();
     mean.push(samples[0]);
@@ -116,7 +112,7 @@ fn smooth_to(samples: &[f64], harmonics: usize) -> Vec<f64> {
         mean,
         sd: vec![0.0; n + 1],
     };
-    let f = Periodic::fit_harmonics(&band, harmonics);
+    let f = Periodic::fit_harmonics(&band, walk::HARMONICS);
     (0..n).map(|k| f.at(k as f64 / n as f64)).collect()
 }
 
@@ -150,12 +146,18 @@ pub fn walk_reference(
     // Fit quality before the ground shift, which moves every site alike.
     let site_rmse = site_rmse(target, &stride, &targets, &names)?;
     let fit_site_rmse = mean(&self::site_rmse(target, &fitted, &targets, &names)?);
-    // Ground: lowest foot point on z = 0, the shift smoothed like the coordinates.
-    let low = lowest_feet(target, &stride)?;
-    // The body's height moves with the gait's low harmonics (the second dominates); higher ones
-    // would only follow the switching between foot geoms and demand unphysical accelerations.
-    let shift = smooth_to(&low, GROUND_HARMONICS);
-    let ground_error = lower_by(&mut stride, &shift, &low, up);
+    // Ground: the root's height and progression chosen so that the ground can carry the walk,
+    // the lowest foot point on z = 0 as nearly as that allows.
+    let axes = carry::RootAxes {
+        forward_qpos: fwd,
+        forward_dof: dof_of(target, fwd),
+        forward_sign: progression(target)?.1,
+        up_qpos: up,
+        up_dof: dof_of(target, up),
+    };
+    let carried =
+        carry::carry_stride(target, &mut stride, h, &axes, bin, &CarryOptions::default())?;
+    let ground_error = (carried.penetration_m, carried.float_m);
 
     // Velocities and accelerations on the periodic stride, then the cycles with progression.
     let m = cycle_frames;
@@ -171,14 +173,7 @@ pub fn walk_reference(
         qvel1.push(v);
         qacc1.push(a);
     }
-    let fwd_dof = target
-        .index()
-        .joints
-        .iter()
-        .find(|j| j.qpos_adr <= fwd && fwd < j.qpos_adr + j.kind.nq())
-        .map(|j| j.dof_adr + (fwd - j.qpos_adr))
-        .expect("progression coordinate");
-    let sign = progression(target)?.1;
+    let (fwd_dof, sign) = (axes.forward_dof, axes.forward_sign);
     // A free joint's linear velocity is in the world frame, so progression adds to it directly.
     let mut out = Reference {
         model: target.clone(),
@@ -195,6 +190,7 @@ pub fn walk_reference(
         fit_seconds_per_frame,
         start: 0.0,
         lab: None,
+        carry: Some(carried),
     };
     for k in 0..cycles * m {
         let t = k as f64 * h;
@@ -426,6 +422,17 @@ pub(crate) fn lower_by(
         error.1 = error.1.max(l - s);
     }
     error
+}
+
+/// The dof of the translational or hinge qpos coordinate `adr`.
+pub(crate) fn dof_of(model: &Model, adr: usize) -> usize {
+    model
+        .index()
+        .joints
+        .iter()
+        .find(|j| j.qpos_adr <= adr && adr < j.qpos_adr + j.kind.nq())
+        .map(|j| j.dof_adr + (adr - j.qpos_adr))
+        .expect("a coordinate of the model")
 }
 
 /// Central-difference velocity and acceleration at `here` on the configuration manifold.

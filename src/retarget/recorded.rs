@@ -141,5 +141,6 @@ fn fit_recorded(
         fit_seconds_per_frame,
         start: 0.0,
         lab: None,
+        carry: None,
     })
 }

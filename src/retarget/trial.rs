@@ -207,6 +207,7 @@ pub fn trial_reference(
         fit_seconds_per_frame: fit_seconds / frames.len() as f64,
         start: input.storage.time[0],
         lab: Some(LabFrame::of(posed_on)),
+        carry: None,
     };
     Ok(Trial {
         reference,

@@ -47,6 +47,8 @@ pub fn svg(human: &[SpeedBin], rollouts: &[Rollout], map: &ChannelMap, kind: Kin
             .filter(|(c, _)| human.iter().any(|b| b.emg.contains_key(*c)))
             .map(|(c, ms)| (c.clone(), ms.iter().map(|m| (m.clone(), 1.0)).collect()))
             .collect(),
+        // Moments are tabled, not drawn.
+        Kind::Moment => Vec::new(),
     };
     let to_unit = if kind == Kind::Joint {
         180.0 / std::f64::consts::PI

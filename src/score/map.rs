@@ -1,5 +1,6 @@
 //! Which model outputs stand for which data channels: a TOML map (`[emg]` channel -> muscles,
-//! averaged; `[joints]` channel -> coordinate and sign). The built-in map has one such section
+//! averaged; `[joints]` channel -> coordinate and sign; `[moments]` the same for net joint
+//! moments). The built-in map has one such section
 //! per built-in data set, for MyoSuite names.
 
 use std::collections::BTreeMap;
@@ -27,6 +28,10 @@ pub struct ChannelMap {
     pub emg: BTreeMap<String, Vec<String>>,
     #[serde(default)]
     pub joints: BTreeMap<String, JointMap>,
+    /// A joint-moment channel -> the coordinate whose net moment (N m/kg, the model's sign
+    /// convention) stands for it, and the sign that turns it into the data's.
+    #[serde(default)]
+    pub moments: BTreeMap<String, JointMap>,
 }
 
 /// A map that cannot be read, with the file and line.

@@ -108,9 +108,18 @@ fn body(t: &ScoreTable, out: &mut String, st: &Style, section: &dyn Fn(&mut Stri
             &t.pooled_joints,
         ),
         (Kind::Muscle, "Muscle activations", 3, &t.pooled_muscles),
+        (
+            Kind::Moment,
+            "Joint kinetics (net moments, RMSE in N m/kg)",
+            2,
+            &t.pooled_moments,
+        ),
     ] {
-        section(out, title);
         let rows: Vec<&Row> = t.rows.iter().filter(|r| r.kind == kind).collect();
+        if rows.is_empty() && kind == Kind::Moment {
+            continue;
+        }
+        section(out, title);
         for r in &rows {
             line(out, &r.channel, &r.pooled, digits, st);
         }
@@ -230,7 +239,11 @@ pub fn csv(t: &ScoreTable) -> String {
     let mut out = String::from(
         "kind,channel,model,bin,rmse,r,n,rmse_lo,rmse_hi,r_lo,r_hi,rmse_p_vs_first,r_p_vs_first\n",
     );
-    let kind = |k: Kind| if k == Kind::Joint { "joint" } else { "muscle" };
+    let kind = |k: Kind| match k {
+        Kind::Joint => "joint",
+        Kind::Muscle => "muscle",
+        Kind::Moment => "moment",
+    };
     let num = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:?}"));
     for row in &t.rows {
         for (m, model) in t.models.iter().enumerate() {

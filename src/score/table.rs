@@ -50,6 +50,13 @@ pub struct Cell {
 pub enum Kind {
     Joint,
     Muscle,
+    /// A net joint moment (N m/kg), under [`moment_series`].
+    Moment,
+}
+
+/// The name of a coordinate's net-moment series in [`Waveforms`].
+pub fn moment_series(coordinate: &str) -> String {
+    format!("moment:{coordinate}")
 }
 
 /// One channel's scores.
@@ -74,9 +81,10 @@ pub struct ScoreTable {
     pub models: Vec<String>,
     pub bins: Vec<String>,
     pub rows: Vec<Row>,
-    /// Mean over joint rows, then over muscle rows, per model.
+    /// Mean over joint rows, then over muscle rows, then over moment rows, per model.
     pub pooled_joints: Vec<Cell>,
     pub pooled_muscles: Vec<Cell>,
+    pub pooled_moments: Vec<Cell>,
     /// Bins a model lacks, or channels it cannot supply: reported, never silent.
     pub warnings: Vec<String>,
 }
@@ -245,6 +253,23 @@ pub fn score(
             vec![(j.coordinate.clone(), j.sign)],
         ));
     }
+    // Moments only where a rollout supplies them (a solve does; rollout files do not).
+    let supplied = |series: &str| {
+        rollouts
+            .iter()
+            .any(|r| r.bins.values().any(|w| w.series.contains_key(series)))
+    };
+    for (ch, j) in map
+        .moments
+        .iter()
+        .filter(|(_, j)| supplied(&moment_series(&j.coordinate)))
+    {
+        channels.push((
+            Kind::Moment,
+            ch.clone(),
+            vec![(moment_series(&j.coordinate), j.sign)],
+        ));
+    }
     for (ch, muscles) in &map.emg {
         channels.push((
             Kind::Muscle,
@@ -256,6 +281,7 @@ pub fn score(
         match kind {
             Kind::Joint => b.angles.get(channel).cloned(),
             Kind::Muscle => b.emg.get(channel).cloned(),
+            Kind::Moment => b.moments.get(channel).cloned(),
         }
     };
     let mut rows = Vec::new();
@@ -337,17 +363,21 @@ pub fn score(
             paired,
         });
     }
-    let (joints, muscles): (Vec<&Row>, Vec<&Row>) =
-        rows.iter().partition(|r| r.kind == Kind::Joint);
+    let of = |kind: Kind| -> Vec<&Row> { rows.iter().filter(|r| r.kind == kind).collect() };
     let m = rollouts.len();
-    let pooled_joints = (0..m).map(|i| mean_cells(&joints, i)).collect();
-    let pooled_muscles = (0..m).map(|i| mean_cells(&muscles, i)).collect();
+    let pooled = |kind: Kind| (0..m).map(|i| mean_cells(&of(kind), i)).collect();
+    let (pooled_joints, pooled_muscles, pooled_moments) = (
+        pooled(Kind::Joint),
+        pooled(Kind::Muscle),
+        pooled(Kind::Moment),
+    );
     Ok(ScoreTable {
         models: rollouts.iter().map(|r| r.label.clone()).collect(),
         bins: human.iter().map(|b| b.name.clone()).collect(),
         rows,
         pooled_joints,
         pooled_muscles,
+        pooled_moments,
         warnings,
     })
 }

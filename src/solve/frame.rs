@@ -38,6 +38,8 @@ pub(crate) struct FrameSolution {
     pub residual: Vec<f64>,
     /// T' tau: inverse dynamics on the independent rows, less any measured loads.
     pub demand: Vec<f64>,
+    /// The demand less what the solved ground reaction supplies: the net joint moments.
+    pub net: Vec<f64>,
     pub vertical_grf: f64,
     pub converged: bool,
     /// Largest reserve on a joint (non-root) row.
@@ -285,22 +287,27 @@ impl<'a> Redundancy<'a> {
         Ok((rhs, t, vertical))
     }
 
-    /// Lowest points of the foot geoms near the ground, as (body, world point): where the QP
-    /// may place ground reaction (none with measured loads or a simulated ground).
+    /// Lowest points of the foot geoms near the lowest of them, as (body, world point): where
+    /// the QP may place ground reaction (none with measured loads or a simulated ground).
     fn contacts(&self, d: &Data) -> Vec<(usize, [f64; 3])> {
         if self.simulated_ground || self.loads.is_some() {
             return Vec::new();
         }
-        self.feet
+        let points: Vec<(usize, [f64; 3])> = self
+            .feet
             .iter()
             .zip(&self.geom_body)
-            .filter_map(|((g, shape), &b)| {
+            .map(|((g, shape), &b)| {
                 let low = crate::retarget::ground::lowest_point(d, *g, shape);
-                (low < self.options.contact_height).then(|| {
-                    let (pos, _) = d.geom_pose(*g);
-                    (b, [pos[0], pos[1], low])
-                })
+                let (pos, _) = d.geom_pose(*g);
+                (b, [pos[0], pos[1], low])
             })
+            .collect();
+        // Relative to the lowest point, as the carried walk placed its reaction.
+        let lowest = points.iter().map(|p| p.1[2]).fold(f64::INFINITY, f64::min);
+        points
+            .into_iter()
+            .filter(|p| p.1[2] <= lowest + self.options.contact_band)
             .collect()
     }
 
@@ -538,11 +545,14 @@ impl<'a> Redundancy<'a> {
             .map(|(l, a)| l.offset + l.slope * a)
             .collect();
         let qp_vertical = weight * (0..nc).map(|c| s.x[nm + 3 * c + 2]).sum::<f64>();
+        let ground = &fd.contact_columns * s.x.rows(nm, 3 * nc);
+        let net = rhs.iter().zip(ground.iter()).map(|(d, g)| d - g).collect();
         Ok(FrameSolution {
             activations,
             forces,
             residual: s.residual.iter().copied().collect(),
             demand: rhs.iter().copied().collect(),
+            net,
             vertical_grf: measured_vertical.unwrap_or(qp_vertical),
             converged: s.converged,
             reserve,

@@ -29,6 +29,7 @@ impl InverseResult {
             row_translational: red.translational.clone(),
             residuals: Vec::new(),
             demand: Vec::new(),
+            net: Vec::new(),
             vertical_grf: Vec::new(),
             failures: Vec::new(),
             equilibrium_fallbacks: 0,
@@ -57,6 +58,7 @@ impl InverseResult {
         self.vertical_grf.push(s.vertical_grf);
         self.residuals.push(s.residual.clone());
         self.demand.push(s.demand.clone());
+        self.net.push(s.net.clone());
         let a = &s.activations;
         self.excitations.push(match prev {
             Some(p) => (0..a.len())

@@ -68,8 +68,9 @@ pub struct InverseOptions {
     /// CoordinateActuators; a reserve torque T costs (T / optimal force)^2, as in OpenSim.
     pub reserve_optimal_force: f64,
     pub residual_optimal_force: f64,
-    /// A foot point lower than this (m) can carry ground reaction.
-    pub contact_height: f64,
+    /// A foot point at most this far (m) above the frame's lowest foot point can carry ground
+    /// reaction ([`crate::retarget::ground::CONTACT_BAND`]).
+    pub contact_band: f64,
     /// Regularisation of squared normal and tangential contact force (N^-2).
     pub normal_force_weight: f64,
     pub tangential_force_weight: f64,
@@ -88,7 +89,7 @@ impl Default for InverseOptions {
             residual_weight: 1e3,
             reserve_optimal_force: 1.0,
             residual_optimal_force: 1.0,
-            contact_height: 0.03,
+            contact_band: crate::retarget::ground::CONTACT_BAND,
             normal_force_weight: 1e-9,
             tangential_force_weight: 1e-7,
             reserve_report: 1.0,
@@ -132,6 +133,9 @@ pub struct InverseResult {
     /// frames x rows: inverse dynamics (with any measured loads) on the independent rows, what
     /// muscles, reserves and residuals together supply (OpenSim's InverseDynamicsTool output).
     pub demand: Vec<Vec<f64>>,
+    /// frames x rows: the demand less the ground reaction the solve placed, i.e. the net joint
+    /// moments that muscles and reserves supply (empty where the solve does not place one).
+    pub net: Vec<Vec<f64>>,
     /// Total vertical ground reaction per frame (N).
     pub vertical_grf: Vec<f64>,
     /// Frames where the QP did not converge.

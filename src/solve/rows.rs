@@ -2,7 +2,6 @@
 //! joint, force or moment), the joints a recorded trial holds, and the feet that may touch the
 //! ground.
 
-use crate::retarget::ground::Feet;
 use crate::sim::{GeomShape, JointKind, Model};
 
 /// Per independent DoF: its row name (a free joint's components `_tx` .. `_rz`, world-frame
@@ -55,18 +54,8 @@ pub(crate) fn held_dofs(model: &Model, qpos: &[Vec<f64>]) -> Vec<usize> {
 
 /// The foot geoms that may touch the ground, and their bodies.
 pub(super) fn foot_geoms(model: &Model) -> (Vec<(usize, GeomShape)>, Vec<usize>) {
-    let index = model.index();
-    let feet = Feet::of(model);
-    let feet: Vec<_> = feet.right.iter().chain(&feet.left).cloned().collect();
-    let bodies = feet
-        .iter()
-        .map(|(g, _)| {
-            ["calcn_r", "toes_r", "calcn_l", "toes_l"]
-                .iter()
-                .filter_map(|b| index.body(b))
-                .find(|&b| model.body_geoms(b).iter().any(|(x, _)| x == g))
-                .expect("foot body")
-        })
-        .collect();
-    (feet, bodies)
+    crate::retarget::ground::foot_geoms(model)
+        .into_iter()
+        .map(|f| ((f.geom, f.shape), f.body))
+        .unzip()
 }

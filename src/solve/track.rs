@@ -263,6 +263,7 @@ pub fn track_with_loads(
                 .push(if loads.is_some() { s.vertical_grf } else { grf });
             out.residuals.push(s.residual);
             out.demand.push(s.demand);
+            out.net.push(s.net);
             report.qpos.push(q);
             report.completed_s = f as f64 * dt;
         }

@@ -67,6 +67,7 @@ pub fn leg_reference() -> Reference {
         fit_seconds_per_frame: 0.0,
         start: 0.0,
         lab: None,
+        carry: None,
     }
 }
 
