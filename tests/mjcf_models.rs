@@ -213,15 +213,21 @@ fn mm240_2d_is_planar_with_10_dof_and_the_same_muscles() {
     }
     assert!((m.total_mass() - m3.total_mass()).abs() < 1e-12);
 
-    // Random excitation: the pelvis never leaves the sagittal plane (world x is lateral) and
-    // only turns about the lateral axis.
-    let pelvis = m.body_id("pelvis").unwrap();
+    // Random excitation: no body leaves its sagittal plane (world x is lateral) or turns about
+    // any axis but the lateral one.
+    let bodies: Vec<usize> = (1..m.nbody()).collect();
+    let names = &m.index().bodies;
     let mut d = m.make_data();
     d.set_kinematics(m.qpos0(), &vec![0.0; m.nv()]).unwrap();
-    let (x0, q0) = (d.body_pos(pelvis), spatial::quat(d.body_quat(pelvis)));
+    let start: Vec<_> = bodies
+        .iter()
+        .map(|&b| (d.body_pos(b), spatial::quat(d.body_quat(b))))
+        .collect();
+    let pelvis = m.body_id("pelvis").unwrap();
+    let x0 = d.body_pos(pelvis);
     let mut seed: u64 = 12345;
     let mut moved = 0.0_f64;
-    for _ in 0..300 {
+    for _ in 0..1000 {
         let ctrl: Vec<f64> = (0..m.nu())
             .map(|_| {
                 seed = seed
@@ -232,17 +238,22 @@ fn mm240_2d_is_planar_with_10_dof_and_the_same_muscles() {
             .collect();
         d.set_ctrl(&ctrl).unwrap();
         d.step();
-        let (x, q) = (d.body_pos(pelvis), spatial::quat(d.body_quat(pelvis)));
-        assert!(
-            (x[0] - x0[0]).abs() < 1e-9,
-            "pelvis left the plane: x = {}",
-            x[0]
-        );
-        let turn = q * q0.inverse();
-        assert!(
-            (turn * Vector3::x() - Vector3::x()).norm() < 1e-9,
-            "pelvis turned out of plane"
-        );
+        for (&b, (p0, q0)) in bodies.iter().zip(&start) {
+            let (x, q) = (d.body_pos(b), spatial::quat(d.body_quat(b)));
+            assert!(
+                (x[0] - p0[0]).abs() < 1e-9,
+                "body {} left its plane by {:.2e} m",
+                names[b].name,
+                x[0] - p0[0]
+            );
+            let turn = q * q0.inverse();
+            assert!(
+                (turn * Vector3::x() - Vector3::x()).norm() < 1e-9,
+                "body {} turned out of plane",
+                names[b].name
+            );
+        }
+        let x = d.body_pos(pelvis);
         moved = moved.max((Vector3::from(x) - Vector3::from(x0)).norm());
     }
     assert!(

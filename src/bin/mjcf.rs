@@ -143,6 +143,9 @@ enum Command {
         /// Out-of-plane joints to remove.
         #[arg(long, value_delimiter = ',')]
         remove: Vec<String>,
+        /// Turn every remaining hinge about the lateral axis and move every slide in the plane.
+        #[arg(long)]
+        sagittal_axes: bool,
     },
     /// Add MuscleMimic's mimic sites where their bodies exist.
     AddMimicSites {
@@ -340,6 +343,7 @@ fn run(args: Cli) -> Result<()> {
             up,
             lateral,
             remove,
+            sagittal_axes,
         } => {
             if joints.len() != 3 {
                 bail!("--joints: expected three names (forward slide, vertical slide, hinge)");
@@ -351,6 +355,7 @@ fn run(args: Cli) -> Result<()> {
                 up,
                 lateral,
                 remove_joints: remove,
+                sagittal_axes,
             };
             edit(&io, Step::Planar { planar, why: why() })
         }

@@ -8,13 +8,14 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, Vector3};
 use opensim_convert::xml::Element;
 
 use super::doc::{Document, attr_numbers, element, format_numbers, set_attr, visit_mut};
 use super::edit::{check_dependents, drop_keyframes, prune, remove_joints, section};
 use super::spatial::{MassProperties, Pose};
 use super::{EditLog, MjcfError};
+use crate::sim::{JointKind, Model};
 
 const POSE_ATTRS: [&str; 6] = ["pos", "quat", "euler", "axisangle", "xyaxes", "zaxis"];
 
@@ -307,6 +308,10 @@ pub struct Planar {
     /// Out-of-plane joints to remove (names or patterns).
     #[serde(default)]
     pub remove_joints: Vec<String>,
+    /// Turn every remaining hinge about the lateral axis and move every remaining slide in the
+    /// plane (its axis projected onto it), so that every body stays in its plane.
+    #[serde(default)]
+    pub sagittal_axes: bool,
 }
 
 /// Makes the model planar: the free joint of `p.root` is replaced by slides along the
@@ -363,5 +368,90 @@ pub fn make_planar(doc: &mut Document, p: &Planar, log: &mut EditLog) -> Result<
     if !p.remove_joints.is_empty() {
         remove_joints(doc, &p.remove_joints, log)?;
     }
+    if p.sagittal_axes {
+        sagittal_axes(doc, p.lateral, log)?;
+    }
     Ok(())
+}
+
+/// Every hinge turned about +-`lateral` (the sign that keeps its sense) and every slide's axis
+/// projected onto the plane normal to `lateral`, each at the reference pose; logs the turn per
+/// joint, and per muscle the hinge moment arms that change by more than 0.5 mm.
+fn sagittal_axes(
+    doc: &mut Document,
+    lateral: [f64; 3],
+    log: &mut EditLog,
+) -> Result<(), MjcfError> {
+    let before = doc.compile()?;
+    let mut data = before.make_data();
+    data.set_kinematics(before.qpos0(), &vec![0.0; before.nv()])?;
+    let n = Vector3::from(lateral).normalize();
+    let mut turned = Vec::new();
+    for (j, info) in before.index().joints.iter().enumerate() {
+        let w = Vector3::from(data.joint_axis(j));
+        let new = match info.kind {
+            JointKind::Hinge => n * w.dot(&n).signum(),
+            JointKind::Slide => (w - n * w.dot(&n)).normalize(),
+            _ => continue,
+        };
+        let angle = w.angle(&new).to_degrees();
+        if angle < 1e-9 {
+            continue;
+        }
+        let to_local = super::spatial::quat(data.body_quat(info.body)).inverse();
+        let local = to_local * new;
+        let name = info.name.clone();
+        let el = doc
+            .worldbodies_mut()
+            .find_map(|w| {
+                super::doc::find_mut(w, &|e| e.name == "joint" && e.attr("name") == Some(&name))
+            })
+            .expect("a compiled joint is in the document");
+        set_attr(el, "axis", &format_numbers(&[local.x, local.y, local.z]));
+        turned.push(format!("{name} {angle:.2}"));
+    }
+    log.note(format!(
+        "axes made sagittal (joint, degrees turned): {}",
+        turned.join(", ")
+    ));
+    let after = doc.compile()?;
+    for line in moment_arm_changes(&before, &after)? {
+        log.note(line);
+    }
+    Ok(())
+}
+
+/// Per muscle, the hinge moment arms at the reference pose that differ by more than 0.5 mm
+/// between two models with the same joints and muscles.
+fn moment_arm_changes(before: &Model, after: &Model) -> Result<Vec<String>, MjcfError> {
+    let arms = |m: &Model| -> Result<DMatrix<f64>, MjcfError> {
+        let mut d = m.make_data();
+        d.set_kinematics(m.qpos0(), &vec![0.0; m.nv()])?;
+        let mut out = DMatrix::zeros(0, 0);
+        d.moment_arms(&mut out);
+        Ok(out)
+    };
+    let (a, b) = (arms(before)?, arms(after)?);
+    let index = before.index();
+    let mut lines = Vec::new();
+    for &act in &index.muscles() {
+        let changes: Vec<String> = index
+            .joints
+            .iter()
+            .filter(|j| j.kind == JointKind::Hinge)
+            .filter_map(|j| {
+                let (x, y) = (a[(act, j.dof_adr)], b[(act, j.dof_adr)]);
+                ((x - y).abs() > 5e-4)
+                    .then(|| format!("{} {:.1} -> {:.1} mm", j.name, 1e3 * x, 1e3 * y))
+            })
+            .collect();
+        if !changes.is_empty() {
+            lines.push(format!(
+                "moment arm {}: {}",
+                index.actuators[act].name,
+                changes.join(", ")
+            ));
+        }
+    }
+    Ok(lines)
 }

@@ -266,6 +266,10 @@ impl Data {
     pub fn body_quat(&self, b: usize) -> [f64; 4] {
         self.raw.xquat()[b]
     }
+    /// World direction of joint `j`'s axis (`xaxis`; hinges and slides).
+    pub fn joint_axis(&self, j: usize) -> [f64; 3] {
+        self.raw.xaxis()[j]
+    }
     /// Spatial velocity of body `b` at its subtree's centre of mass (`cvel`: rotation first).
     pub fn body_cvel(&self, b: usize) -> [f64; 6] {
         self.raw.cvel()[b]
