@@ -77,3 +77,28 @@ fn the_default_benchmarks_walks_leave_small_root_residuals() {
         assert!(acc >= -G, "{what}: COM acceleration {acc:.2} m/s^2");
     }
 }
+
+#[test]
+fn angles_no_ground_reaction_can_carry_are_refused_naming_the_bin() {
+    // Schwartz 2008's Free angles played at four times the bin's cadence: the accelerations
+    // grow sixteenfold, and the pelvis's pitch and roll need moments that no centre of pressure
+    // under the feet supplies (a synthetic bad input built from real angles).
+    let source = model("mm240-3d");
+    let weights = retarget::fit::read_match(retarget::fit::DEFAULT_MATCH, "default").unwrap();
+    let mut bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    let mut gait = bin.gait.unwrap();
+    gait.cadence *= 4.0;
+    bin.gait = Some(gait);
+    let e = retarget::walk_reference(&source, &model("mm240-3d"), &bin, 1, 100, &weights)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("speed bin `Free`:")
+            && e.contains("% of body weight RMS")
+            && !e.contains('\n'),
+        "{e}"
+    );
+    // The bin as recorded is walked.
+    let bin = retarget::dataset_bin("schwartz2008:Free").unwrap();
+    retarget::walk_reference(&source, &model("mm240-3d"), &bin, 1, 100, &weights).unwrap();
+}

@@ -319,6 +319,41 @@ pub fn com_vertical_acceleration(reference: &super::Reference) -> Result<Vec<f64
         .collect()
 }
 
+/// The largest root residual (RMS, body weights) a carried walk may keep: beyond it no ground
+/// reaction under the feet produces the motion, and the muscles would be scored on a walk that
+/// external forces hold up.
+pub const MAX_RESIDUAL_BW: f64 = 0.10;
+
+/// Refuses a stride the ground cannot carry: a foot that never comes within the contact band of
+/// the ground, or a root residual above [`MAX_RESIDUAL_BW`].
+fn walkable(
+    p: &CarryProblem,
+    report: &CarryReport,
+    options: &CarryOptions,
+) -> Result<(), RetargetError> {
+    for (side, name) in ["right", "left"].iter().enumerate() {
+        if !p.contacts.iter().flatten().any(|c| c.side == side) {
+            return Err(RetargetError::Data(format!(
+                "{}: the {name} foot never comes within {:.0} mm of the ground, so these angles \
+                 cannot be walked",
+                p.label,
+                1e3 * options.contact_band
+            )));
+        }
+    }
+    let residual = report.residual_force_rms_n / p.weight;
+    if residual > MAX_RESIDUAL_BW {
+        return Err(RetargetError::Data(format!(
+            "{}: no ground reaction under the feet carries these angles (the root residual stays \
+             at {:.0}% of body weight RMS, more than {:.0}%)",
+            p.label,
+            100.0 * residual,
+            100.0 * MAX_RESIDUAL_BW
+        )));
+    }
+    Ok(())
+}
+
 /// Makes the periodic `stride` (h seconds between frames) carriable: the offsets from [`carry`]
 /// added in place; `bin`'s ground reaction the target where it has one.
 pub fn carry_stride(
@@ -330,7 +365,9 @@ pub fn carry_stride(
     options: &CarryOptions,
 ) -> Result<CarryReport, RetargetError> {
     let p = problem(model, stride, h, axes, bin, options)?;
-    let (offsets, report) = carry(&p, options)?;
+    let named = |e: RetargetError| RetargetError::Data(format!("speed bin `{}`: {e}", bin.name));
+    let (offsets, report) = carry(&p, options).map_err(named)?;
+    walkable(&p, &report, options).map_err(named)?;
     for (q, o) in stride.iter_mut().zip(&offsets) {
         q[axes.up_qpos] += o[0];
         q[axes.forward_qpos] += o[1];
