@@ -1,8 +1,10 @@
 //! `track`: computed muscle control of a forward MuJoCo simulation along the retargeted walk,
 //! checked against physics that no part of the loop asserts by itself: over a periodic gait
 //! cycle the vertical forces on the body average to its weight, and a model without feedback
-//! cannot stay up.
+//! cannot stay up; and against issue #23's targets for a walk carried by the kinematic replay's
+//! own ground reaction (CMC with measured loads).
 
+use musclebench::benchmark::{self, Mode, Options};
 use musclebench::models;
 use musclebench::retarget::{self, Reference};
 use musclebench::sim::Model;
@@ -74,6 +76,92 @@ fn mm240_2d_tracks_the_walk_and_the_ground_carries_its_weight() {
                 .all(|a| (0.0..=1.0).contains(a)),
             "{what}: activation outside [0, 1]"
         );
+    }
+}
+
+/// `compare` on the Free bin, rigid and elastic, in `mode` (track: carried by the replay's
+/// ground reaction): the pooled activation r against EMG and the diagnostics, per column.
+fn free_bin(mode: Mode) -> (Vec<f64>, Vec<musclebench::benchmark::Diagnostics>) {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Options {
+        pipelines: Some(vec![Pipeline::Rigid, Pipeline::Elastic]),
+        bins: Some(vec!["Free".into()]),
+        mode,
+        out: dir.path().join("run"),
+        ..Options::default()
+    };
+    let outcome = benchmark::run(&o, &|_| {}).unwrap();
+    let r = outcome
+        .table
+        .pooled_muscles
+        .iter()
+        .map(|c| c.r.unwrap())
+        .collect();
+    (r, outcome.diagnostics)
+}
+
+#[test]
+fn the_replays_ground_reaction_carries_the_tracked_walk_with_small_reserves() {
+    let (tracked_r, tracked) = free_bin(Mode::Track);
+    let (replay_r, replay) = free_bin(Mode::Inverse);
+    assert_eq!(tracked.len(), 4, "two models, two pipelines");
+    for (i, (t, k)) in tracked.iter().zip(&replay).enumerate() {
+        assert_eq!((&t.model, &t.pipeline), (&k.model, &k.pipeline));
+        let what = format!("{} {}", t.model, t.pipeline);
+        let (joints, fell) = (t.joint_tracking_rms_deg.unwrap(), t.fell.unwrap());
+        eprintln!(
+            "{what}: reserves {:.2} N m RMS (replay {:.2}), max {:.1} (replay {:.1}); \
+             joints {joints:.2} deg RMS; r {:.3} (replay {:.3}); vertical load {:.3} BW",
+            t.reserve_rms,
+            k.reserve_rms,
+            t.reserve_max,
+            k.reserve_max,
+            tracked_r[i],
+            replay_r[i],
+            t.mean_vertical_grf_bw
+        );
+        assert!(!fell, "{what}: fell");
+        // Issue #23: tracking within 2 degrees RMS, the pooled r within 0.05 of kinematic
+        // replay's on the same walk.
+        assert!(joints <= 2.0, "{what}: joints {joints:.2} deg RMS");
+        assert!(
+            (tracked_r[i] - replay_r[i]).abs() <= 0.05,
+            "{what}: r {} against the replay's {}",
+            tracked_r[i],
+            replay_r[i]
+        );
+        // The loads are the replay's, which averaged one body weight over the cycles.
+        assert!(
+            (t.mean_vertical_grf_bw - 1.0).abs() < 0.02,
+            "{what}: {:.3} BW",
+            t.mean_vertical_grf_bw
+        );
+        if t.pipeline == "rigid" {
+            // No reserve above 100 N m; 10 N m RMS on MM240-2D. On MM240-3D the replay itself
+            // needs 9 N m at the ankles (docs/method.md), and tracking adds at most 10 N m.
+            assert!(t.reserve_max <= 100.0, "{what}: {:.1} N m", t.reserve_max);
+            assert!(
+                t.reserve_rms <= k.reserve_rms + 10.0,
+                "{what}: {:.2}",
+                t.reserve_rms
+            );
+            if t.model == "mm240-2d" {
+                assert!(
+                    t.reserve_rms <= 10.0,
+                    "{what}: {:.2} N m RMS",
+                    t.reserve_rms
+                );
+            }
+        } else {
+            // The per-frame elastic replay's own peaks (issue #21) are the ceiling: tracking
+            // adds none.
+            assert!(
+                t.reserve_max <= k.reserve_max + 1.0,
+                "{what}: {:.1} N m against the replay's {:.1}",
+                t.reserve_max,
+                k.reserve_max
+            );
+        }
     }
 }
 

@@ -11,117 +11,28 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::mirl::PolicySpec;
 use crate::retarget::{self, Analysis, Reference, fit};
 use crate::score::{
     self,
     table::{Rollout, ScoreTable, Waveforms},
 };
 use crate::sim::Model;
-use crate::solve::{self, ElasticMuscles, InverseOptions, InverseResult, Pipeline, TrackOptions};
+use crate::solve::{
+    self, ElasticMuscles, InverseOptions, InverseResult, MeasuredLoads, Pipeline, TrackOptions,
+};
 
 mod inputs;
+mod options;
 mod policy;
 mod recorded;
 mod results;
 use inputs::{Inputs, SCALED};
+pub use options::{Mode, Options, Solver, TrackGround};
 use policy::{check_policies, roll_out_policy};
 pub use recorded::recorded_trial;
 use recorded::{Recorded, TrialRun};
 pub use results::{Diagnostics, frame_ranges};
 use results::{diagnostics, waveforms};
-
-/// How the activations are found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Mode {
-    /// Kinematic replay: inverse dynamics of the reference, muscle redundancy per frame.
-    Inverse,
-    /// Computed muscle control of a forward MuJoCo simulation along the reference.
-    Track,
-}
-
-impl Mode {
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Inverse => "inverse",
-            Mode::Track => "track",
-        }
-    }
-}
-
-/// How `inverse` mode solves the rigid and elastic pipelines.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Solver {
-    /// Over the whole motion at once: direct collocation on IPOPT (`solve::trajectory`).
-    Trajectory,
-    /// Frame after frame: the per-frame QP (`solve::inverse`).
-    Frame,
-}
-
-impl Solver {
-    pub fn name(self) -> &'static str {
-        match self {
-            Solver::Trajectory => "trajectory",
-            Solver::Frame => "frame",
-        }
-    }
-
-    pub fn parse(name: &str) -> Option<Solver> {
-        [Solver::Trajectory, Solver::Frame]
-            .into_iter()
-            .find(|s| s.name() == name)
-    }
-
-    /// Whether `pipeline` in `mode` is solved over the whole motion (opensim-so, OpenSim's
-    /// static optimization, and `track` are always per frame).
-    pub fn whole_motion(self, mode: Mode, pipeline: Pipeline) -> bool {
-        self == Solver::Trajectory && mode == Mode::Inverse && pipeline != Pipeline::OpenSimSo
-    }
-}
-
-/// What to run.
-#[derive(Debug, Clone)]
-pub struct Options {
-    pub dataset: String,
-    pub models: Vec<String>,
-    /// None: the data set's default (rigid and elastic; with recorded trials also
-    /// opensim-so). Some(empty) runs only `policies`.
-    pub pipelines: Option<Vec<Pipeline>>,
-    pub mode: Mode,
-    /// How `inverse` mode solves the rigid and elastic pipelines.
-    pub solver: Solver,
-    /// Source model the data set's walk is posed on.
-    pub source: String,
-    pub cycles: usize,
-    pub frames_per_cycle: usize,
-    /// Speed bins to run (None: all of the data set's).
-    pub bins: Option<Vec<String>>,
-    pub out: PathBuf,
-    pub force: bool,
-    /// Trained policies rolled out as a `policy` pipeline, by model name (feature `rl`).
-    pub policies: Vec<(String, PolicySpec)>,
-}
-
-impl Default for Options {
-    fn default() -> Self {
-        Options {
-            dataset: "schwartz2008".into(),
-            models: vec!["mm240-2d".into(), "mm240-3d".into()],
-            pipelines: None,
-            mode: Mode::Inverse,
-            solver: Solver::Frame,
-            source: "mm240-3d".into(),
-            cycles: 3,
-            frames_per_cycle: 100,
-            bins: None,
-            out: PathBuf::from("results/schwartz2008"),
-            force: false,
-            policies: Vec::new(),
-        }
-    }
-}
 
 /// Errors of a benchmark run.
 #[derive(Debug, thiserror::Error)]
@@ -358,9 +269,7 @@ pub fn run(
             let (m, name) = what(motion);
             let e = elastic[m].as_ref();
             let r = match (motion, job) {
-                (Motion::Walk(w), Job::Solve(p)) => {
-                    solve_walk(&walks[w].1, p, e, options.mode, options.solver)
-                }
+                (Motion::Walk(w), Job::Solve(p)) => solve_walk(&walks[w].1, p, e, options),
                 (Motion::Walk(w), Job::Policy(i)) => {
                     roll_out_policy(&walks[w].1, &options.policies[i].1, e)
                 }
@@ -429,11 +338,10 @@ fn solve_walk(
     reference: &Reference,
     pipeline: Pipeline,
     elastic: Option<&ElasticMuscles>,
-    mode: Mode,
-    solver: Solver,
+    run: &Options,
 ) -> Result<InverseResult, BenchmarkError> {
     let options = InverseOptions::default();
-    if solver.whole_motion(mode, pipeline) {
+    if run.solver.whole_motion(run.mode, pipeline) {
         // A walk repeats its cycle: one cycle is solved, periodic.
         let period = Some(reference.cycle_frames);
         let settings = solve::TrajectoryOptions::default();
@@ -441,15 +349,19 @@ fn solve_walk(
             reference, pipeline, elastic, &options, None, period, &settings,
         )?);
     }
-    Ok(match mode {
-        Mode::Inverse => solve::inverse(reference, pipeline, elastic, &options)?,
-        Mode::Track => solve::track(
-            reference,
-            pipeline,
-            elastic,
-            &options,
-            &TrackOptions::default(),
-        )?,
+    let track = TrackOptions::default();
+    Ok(match (run.mode, run.track_ground) {
+        (Mode::Inverse, _) => solve::inverse(reference, pipeline, elastic, &options)?,
+        (Mode::Track, TrackGround::Contact) => {
+            solve::track(reference, pipeline, elastic, &options, &track)?
+        }
+        (Mode::Track, TrackGround::Replay) => {
+            // The replay's own ground reaction carries the simulation: what the muscles
+            // balanced there, they balance here.
+            let replay = solve::inverse(reference, pipeline, elastic, &options)?;
+            let loads = MeasuredLoads::placed(reference, &replay.ground)?;
+            solve::track_with_loads(reference, pipeline, elastic, &options, &track, Some(&loads))?
+        }
     })
 }
 

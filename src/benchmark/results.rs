@@ -71,6 +71,8 @@ pub struct Diagnostics {
     pub fell: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub joint_tracking_rms_deg: Option<f64>,
+    /// The joint tracked worst and its RMS error (degrees, or mm for a slide).
+    pub worst_tracked_joint: Option<(String, f64)>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub root_tracking_rms_m: Option<f64>,
     /// The trajectory solve's NLP and IPOPT's outcome (status, iterations, time).
@@ -238,6 +240,14 @@ pub(super) fn diagnostics(
             .map(|_| reference.qpos.len() as f64 / reference.fps),
         fell: r.track.as_ref().map(|t| t.fell),
         joint_tracking_rms_deg: r.track.as_ref().map(|t| t.joint_rms.to_degrees()),
+        worst_tracked_joint: r.track.as_ref().and_then(|t| t.worst_joint.clone()).map(
+            |(name, e)| {
+                let slide = reference.model.index().joint(&name).is_some_and(|j| {
+                    reference.model.index().joints[j].kind == crate::sim::JointKind::Slide
+                });
+                (name, if slide { 1e3 * e } else { e.to_degrees() })
+            },
+        ),
         root_tracking_rms_m: r.track.as_ref().map(|t| t.root_position_rms_m),
         trajectory: r.trajectory.clone(),
     }

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use musclebench::benchmark::{self, Mode, Options, Progress, Solver};
+use musclebench::benchmark::{self, Mode, Options, Progress, Solver, TrackGround};
 use musclebench::mirl::{ActionScale, PolicySpec};
 use musclebench::solve::Pipeline;
 use musclebench::{cli, score};
@@ -40,6 +40,10 @@ struct RunArgs {
     /// inverse (kinematic replay) or track (forward simulation).
     #[arg(long, default_value = "inverse")]
     mode: String,
+    /// What carries a walk's feet in track mode: replay (the kinematic replay's ground reaction
+    /// as external loads, contacts off, as CMC) or contact (MuJoCo's soft contacts).
+    #[arg(long, default_value = "replay")]
+    track_ground: String,
     /// How inverse mode solves rigid and elastic: frame (the per-frame QP) or trajectory (the
     /// whole motion at once, direct collocation on IPOPT; docs/method.md says where it stands).
     #[arg(long, default_value = "frame")]
@@ -154,6 +158,12 @@ fn benchmark(a: RunArgs) -> Result<()> {
         "track" => Mode::Track,
         other => bail!("--mode: unknown mode `{other}` (inverse, track)"),
     };
+    let track_ground = TrackGround::parse(&a.track_ground).with_context(|| {
+        format!(
+            "--track-ground: unknown ground `{}` (replay, contact)",
+            a.track_ground
+        )
+    })?;
     let solver = Solver::parse(&a.solver).with_context(|| {
         format!(
             "--solver: unknown solver `{}` (trajectory, frame)",
@@ -199,6 +209,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
         pipelines,
         mode,
         solver,
+        track_ground,
         cycles: a.cycles,
         bins: a.bins.clone(),
         out,
@@ -308,7 +319,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
         }
         if let (Some(done), Some(total), Some(fell)) = (d.completed_s, d.reference_s, d.fell) {
             eprintln!(
-                "  {:9} {:7} {:9} tracked {:.2} of {:.2} s{}, joints {:.2} deg RMS, root {:.3} m RMS",
+                "  {:9} {:7} {:9} tracked {:.2} of {:.2} s{}, joints {:.2} deg RMS{}, root {:.3} m RMS",
                 "",
                 "",
                 "",
@@ -316,6 +327,10 @@ fn benchmark(a: RunArgs) -> Result<()> {
                 total,
                 if fell { " (fell)" } else { "" },
                 d.joint_tracking_rms_deg.unwrap_or(f64::NAN),
+                d.worst_tracked_joint
+                    .as_ref()
+                    .map(|(j, e)| format!(" (worst {j} {e:.2})"))
+                    .unwrap_or_default(),
                 d.root_tracking_rms_m.unwrap_or(f64::NAN)
             );
         }

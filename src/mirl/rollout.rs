@@ -302,6 +302,7 @@ pub fn policy_result(
         demand: Vec::new(),
         net: Vec::new(),
         vertical_grf: t.vertical_grf,
+        ground: Vec::new(),
         failures: Vec::new(),
         equilibrium_fallbacks: 0,
         needs_reserves: Vec::new(),
@@ -318,6 +319,7 @@ pub fn policy_result(
             qpos: t.qpos,
             joint_rms: (joint_sq / joint_n.max(1) as f64).sqrt(),
             root_position_rms_m: (root_sq / frames.max(1) as f64).sqrt(),
+            worst_joint: None,
         }),
         activations: t.activations,
     })

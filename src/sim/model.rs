@@ -147,6 +147,24 @@ impl Model {
         }
     }
 
+    /// The same model with every actuator's force computed from its activation after the step
+    /// (MuJoCo's `actearly`): a control then acts on the step it is applied in, as a controller
+    /// that plans the step's force from its own activation target assumes.
+    pub fn with_early_activation(&self) -> Model {
+        let mut raw = (*self.raw).clone();
+        let n = self.nu();
+        // SAFETY: `actuator_actearly` holds nu flags; the copy is ours alone.
+        unsafe {
+            let m = raw.ffi_mut();
+            std::slice::from_raw_parts_mut(m.actuator_actearly, n).fill(true);
+        }
+        Model {
+            raw: Arc::new(raw),
+            index: Arc::clone(&self.index),
+            label: self.label.clone(),
+        }
+    }
+
     /// The same model with another integration timestep (s), e.g. one that divides a
     /// reference's frame period.
     pub fn with_timestep(&self, timestep: f64) -> Model {

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use super::SolveError;
 use super::fiber::{Fibers, Tangent, elastic_line};
-use super::loads::MeasuredLoads;
+use super::loads::{GroundForce, MeasuredLoads};
 use super::problem::{ElasticMuscles, InverseOptions, Pipeline, reachable};
 use super::qp::BoxQp;
 pub(crate) use super::rows::held_dofs;
@@ -41,6 +41,8 @@ pub(crate) struct FrameSolution {
     /// The demand less what the solved ground reaction supplies: the net joint moments.
     pub net: Vec<f64>,
     pub vertical_grf: f64,
+    /// The ground reaction the QP placed at the feet (none with measured loads).
+    pub ground: Vec<GroundForce>,
     pub converged: bool,
     /// Largest reserve on a joint (non-root) row.
     pub reserve: f64,
@@ -58,6 +60,8 @@ pub(crate) struct FrameData {
     pub arms: DMatrix<f64>,
     /// rows x 3 contacts: generalised force per body weight of contact force (x, y, z).
     pub contact_columns: DMatrix<f64>,
+    /// The contacts: (foot geom slot, body, world point), in the columns' order.
+    pub contacts: Vec<(usize, usize, [f64; 3])>,
     /// MTU lengths and speeds.
     pub lengths: Vec<(f64, f64)>,
     /// Measured vertical load (N), with measured loads.
@@ -287,27 +291,29 @@ impl<'a> Redundancy<'a> {
         Ok((rhs, t, vertical))
     }
 
-    /// Lowest points of the foot geoms near the lowest of them, as (body, world point): where
-    /// the QP may place ground reaction (none with measured loads or a simulated ground).
-    fn contacts(&self, d: &Data) -> Vec<(usize, [f64; 3])> {
+    /// Lowest points of the foot geoms near the lowest of them, as (foot geom slot, body,
+    /// world point): where the QP may place ground reaction (none with measured loads or a
+    /// simulated ground).
+    fn contacts(&self, d: &Data) -> Vec<(usize, usize, [f64; 3])> {
         if self.simulated_ground || self.loads.is_some() {
             return Vec::new();
         }
-        let points: Vec<(usize, [f64; 3])> = self
+        let points: Vec<(usize, usize, [f64; 3])> = self
             .feet
             .iter()
             .zip(&self.geom_body)
-            .map(|((g, shape), &b)| {
+            .enumerate()
+            .map(|(slot, ((g, shape), &b))| {
                 let low = crate::retarget::ground::lowest_point(d, *g, shape);
                 let (pos, _) = d.geom_pose(*g);
-                (b, [pos[0], pos[1], low])
+                (slot, b, [pos[0], pos[1], low])
             })
             .collect();
         // Relative to the lowest point, as the carried walk placed its reaction.
-        let lowest = points.iter().map(|p| p.1[2]).fold(f64::INFINITY, f64::min);
+        let lowest = points.iter().map(|p| p.2[2]).fold(f64::INFINITY, f64::min);
         points
             .into_iter()
-            .filter(|p| p.1[2] <= lowest + self.options.contact_band)
+            .filter(|p| p.2[2] <= lowest + self.options.contact_band)
             .collect()
     }
 
@@ -446,7 +452,7 @@ impl<'a> Redundancy<'a> {
             .collect();
         let contacts = self.contacts(d);
         let mut contact_columns = DMatrix::zeros(k, 3 * contacts.len());
-        for (ci, (b, p)) in contacts.iter().enumerate() {
+        for (ci, (_, b, p)) in contacts.iter().enumerate() {
             d.point_jacobian(*b, *p, &mut self.jp);
             let j = DMatrix::from_row_slice(3, nv, &self.jp);
             // Contact forces are solved in body weights (well scaled against activations).
@@ -459,6 +465,7 @@ impl<'a> Redundancy<'a> {
             demand: rhs,
             arms,
             contact_columns,
+            contacts,
             lengths,
             measured_vertical,
         })
@@ -547,6 +554,17 @@ impl<'a> Redundancy<'a> {
         let qp_vertical = weight * (0..nc).map(|c| s.x[nm + 3 * c + 2]).sum::<f64>();
         let ground = &fd.contact_columns * s.x.rows(nm, 3 * nc);
         let net = rhs.iter().zip(ground.iter()).map(|(d, g)| d - g).collect();
+        let ground = fd
+            .contacts
+            .iter()
+            .enumerate()
+            .map(|(c, &(foot, body, point))| GroundForce {
+                foot,
+                body,
+                point,
+                force: [0, 1, 2].map(|axis| weight * s.x[nm + 3 * c + axis]),
+            })
+            .collect();
         Ok(FrameSolution {
             activations,
             forces,
@@ -554,6 +572,7 @@ impl<'a> Redundancy<'a> {
             demand: rhs.iter().copied().collect(),
             net,
             vertical_grf: measured_vertical.unwrap_or(qp_vertical),
+            ground,
             converged: s.converged,
             reserve,
             lengths: fd.lengths,

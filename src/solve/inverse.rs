@@ -31,6 +31,7 @@ impl InverseResult {
             demand: Vec::new(),
             net: Vec::new(),
             vertical_grf: Vec::new(),
+            ground: Vec::new(),
             failures: Vec::new(),
             equilibrium_fallbacks: 0,
             needs_reserves: Vec::new(),
@@ -59,6 +60,7 @@ impl InverseResult {
         self.residuals.push(s.residual.clone());
         self.demand.push(s.demand.clone());
         self.net.push(s.net.clone());
+        self.ground.push(s.ground.clone());
         let a = &s.activations;
         self.excitations.push(match prev {
             Some(p) => (0..a.len())

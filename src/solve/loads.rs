@@ -5,12 +5,18 @@
 //! Ground data are in the lab frame, which [`LabFrame`] places in the model's world; the
 //! generalised force is J_p' F + J_r' T (`mj_applyFT`). Bodies match by name, or through a map
 //! for models whose feet are named otherwise.
+//!
+//! The same loads can come from a kinematic replay instead of plates ([`MeasuredLoads::placed`]):
+//! the ground reaction its QP placed at the feet, each force at a point fixed in its foot body,
+//! linear in time between the frames. Tracking a walk with them is CMC's setting: the forward
+//! simulation has no contact, and the loads that carried the replay carry it.
 
 use std::collections::BTreeMap;
 
 use opensim_convert::{BoundLoads, ExternalForce};
 
 use super::SolveError;
+use crate::retarget::Reference;
 use crate::retarget::lab::LabFrame;
 use crate::sim::{Data, Model};
 
@@ -32,9 +38,37 @@ struct Placed {
 /// External loads bound to a model.
 #[derive(Debug, Clone)]
 pub struct MeasuredLoads {
-    loads: BoundLoads,
-    placed: Vec<Placed>,
-    lab: LabFrame,
+    source: Source,
+}
+
+#[derive(Debug, Clone)]
+enum Source {
+    /// OpenSim ExternalLoads (force plates).
+    Plates {
+        loads: BoundLoads,
+        placed: Vec<Placed>,
+        lab: LabFrame,
+    },
+    /// A replay's ground reaction, sampled at its frames.
+    Placed(PlacedGround),
+}
+
+/// One contact force a solve placed: the foot geom it acts under (its slot among the model's
+/// foot geoms), the body, the world point and the world force (N).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GroundForce {
+    pub foot: usize,
+    pub body: usize,
+    pub point: [f64; 3],
+    pub force: [f64; 3],
+}
+
+/// Ground forces per frame, their points in their bodies' frames.
+#[derive(Debug, Clone)]
+struct PlacedGround {
+    start: f64,
+    dt: f64,
+    frames: Vec<Vec<GroundForce>>,
 }
 
 /// What the loads apply at one instant, in the world frame.
@@ -95,46 +129,66 @@ impl MeasuredLoads {
                 })
             })
             .collect::<Result<_, _>>()?;
-        Ok(MeasuredLoads { loads, placed, lab })
+        Ok(MeasuredLoads {
+            source: Source::Plates { loads, placed, lab },
+        })
+    }
+
+    /// The ground reaction a solve of `reference` placed at each of its frames (`ground`, world
+    /// points and forces at the reference's poses) as loads fixed in the feet.
+    pub fn placed(
+        reference: &Reference,
+        ground: &[Vec<GroundForce>],
+    ) -> Result<MeasuredLoads, SolveError> {
+        let frames = reference.qpos.len();
+        if ground.len() != frames || frames < 2 {
+            return Err(SolveError::Invalid(format!(
+                "{}: a placed ground reaction needs one entry per frame of at least two ({} for {frames})",
+                reference.model.label(),
+                ground.len()
+            )));
+        }
+        let mut d = reference.model.make_data();
+        let mut local = Vec::with_capacity(frames);
+        for (q, forces) in reference.qpos.iter().zip(ground) {
+            d.set_pose(q)?;
+            local.push(
+                forces
+                    .iter()
+                    .map(|g| {
+                        let (o, r) = (d.body_pos(g.body), d.body_quat(g.body));
+                        let arm = [0, 1, 2].map(|i| g.point[i] - o[i]);
+                        GroundForce {
+                            point: rotate([r[0], -r[1], -r[2], -r[3]], arm),
+                            ..*g
+                        }
+                    })
+                    .collect(),
+            );
+        }
+        Ok(MeasuredLoads {
+            source: Source::Placed(PlacedGround {
+                start: reference.start,
+                dt: 1.0 / reference.fps,
+                frames: local,
+            }),
+        })
     }
 
     /// First and last time the data cover (s).
     pub fn span(&self) -> (f64, f64) {
-        self.loads.span()
+        match &self.source {
+            Source::Plates { loads, .. } => loads.span(),
+            Source::Placed(p) => (p.start, p.start + (p.frames.len() - 1) as f64 * p.dt),
+        }
     }
 
     /// The world wrenches at time `t` for the pose in `d` (its kinematics must be current).
     pub fn wrenches(&self, d: &Data, t: f64) -> Result<Vec<Wrench>, SolveError> {
-        let applied = self
-            .loads
-            .at(t)
-            .map_err(|e| SolveError::Invalid(e.to_string()))?;
-        Ok(applied
-            .iter()
-            .zip(&self.placed)
-            .map(|(a, p)| {
-                let vector = |v: [f64; 3]| match p.force_frame {
-                    Frame::Ground => self.lab.vector(v),
-                    Frame::Body(b) => rotate(d.body_quat(b), v),
-                };
-                let origin = d.body_pos(p.body);
-                let point = match (a.point, p.point_frame) {
-                    (None, _) => origin,
-                    (Some(x), Frame::Ground) => self.lab.point(x),
-                    (Some(x), Frame::Body(b)) => {
-                        let r = rotate(d.body_quat(b), x);
-                        let o = d.body_pos(b);
-                        [o[0] + r[0], o[1] + r[1], o[2] + r[2]]
-                    }
-                };
-                Wrench {
-                    body: p.body,
-                    force: vector(a.force),
-                    point,
-                    torque: vector(a.torque),
-                }
-            })
-            .collect())
+        match &self.source {
+            Source::Plates { loads, placed, lab } => plate_wrenches(loads, placed, lab, d, t),
+            Source::Placed(p) => Ok(p.wrenches(d, t)),
+        }
     }
 
     /// Adds the loads' generalised force at time `t` to `qfrc` (nv), for the pose in `d`.
@@ -151,6 +205,86 @@ impl MeasuredLoads {
             (0..3).for_each(|i| total[i] += w.force[i]);
         }
         Ok(total)
+    }
+}
+
+/// The plates' world wrenches at time `t` for the pose in `d`.
+fn plate_wrenches(
+    loads: &BoundLoads,
+    placed: &[Placed],
+    lab: &LabFrame,
+    d: &Data,
+    t: f64,
+) -> Result<Vec<Wrench>, SolveError> {
+    let applied = loads
+        .at(t)
+        .map_err(|e| SolveError::Invalid(e.to_string()))?;
+    Ok(applied
+        .iter()
+        .zip(placed)
+        .map(|(a, p)| {
+            let vector = |v: [f64; 3]| match p.force_frame {
+                Frame::Ground => lab.vector(v),
+                Frame::Body(b) => rotate(d.body_quat(b), v),
+            };
+            let origin = d.body_pos(p.body);
+            let point = match (a.point, p.point_frame) {
+                (None, _) => origin,
+                (Some(x), Frame::Ground) => lab.point(x),
+                (Some(x), Frame::Body(b)) => {
+                    let r = rotate(d.body_quat(b), x);
+                    let o = d.body_pos(b);
+                    [o[0] + r[0], o[1] + r[1], o[2] + r[2]]
+                }
+            };
+            Wrench {
+                body: p.body,
+                force: vector(a.force),
+                point,
+                torque: vector(a.torque),
+            }
+        })
+        .collect())
+}
+
+impl PlacedGround {
+    /// The forces at `t`, linear between the frames around it; a foot loaded at only one of
+    /// them keeps that frame's point. Points follow their bodies at the pose in `d`.
+    fn wrenches(&self, d: &Data, t: f64) -> Vec<Wrench> {
+        let last = self.frames.len() - 1;
+        let x = ((t - self.start) / self.dt).clamp(0.0, last as f64);
+        let f = (x.floor() as usize).min(last.saturating_sub(1));
+        let s = x - f as f64;
+        let (a, b) = (&self.frames[f], &self.frames[f + 1]);
+        let mut feet: Vec<usize> = a.iter().chain(b).map(|g| g.foot).collect();
+        feet.sort_unstable();
+        feet.dedup();
+        feet.into_iter()
+            .map(|foot| {
+                let (ga, gb) = (
+                    a.iter().find(|g| g.foot == foot),
+                    b.iter().find(|g| g.foot == foot),
+                );
+                let lerp =
+                    |u: [f64; 3], v: [f64; 3], s: f64| [0, 1, 2].map(|i| u[i] + s * (v[i] - u[i]));
+                let zero = [0.0; 3];
+                let (body, local, force) = match (ga, gb) {
+                    (Some(p), Some(q)) => {
+                        (p.body, lerp(p.point, q.point, s), lerp(p.force, q.force, s))
+                    }
+                    (Some(p), None) => (p.body, p.point, lerp(p.force, zero, s)),
+                    (None, Some(q)) => (q.body, q.point, lerp(zero, q.force, s)),
+                    (None, None) => unreachable!("a foot of either frame"),
+                };
+                let (o, r) = (d.body_pos(body), rotate(d.body_quat(body), local));
+                Wrench {
+                    body,
+                    force,
+                    point: [0, 1, 2].map(|i| o[i] + r[i]),
+                    torque: zero,
+                }
+            })
+            .collect()
     }
 }
 

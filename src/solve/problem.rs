@@ -138,6 +138,9 @@ pub struct InverseResult {
     pub net: Vec<Vec<f64>>,
     /// Total vertical ground reaction per frame (N).
     pub vertical_grf: Vec<f64>,
+    /// Per frame, the ground reaction the solve placed at the feet (empty where the ground is
+    /// measured, simulated, or not solved frame by frame).
+    pub ground: Vec<Vec<super::loads::GroundForce>>,
     /// Frames where the QP did not converge.
     pub failures: Vec<usize>,
     /// Elastic equilibria without a solution, evaluated with a rigid tendon instead.

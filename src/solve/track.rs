@@ -70,6 +70,8 @@ pub struct TrackReport {
     /// for the few non-root slides), and of the root's position error (m).
     pub joint_rms: f64,
     pub root_position_rms_m: f64,
+    /// The joint coordinate tracked worst, with its RMS error (rad, or m for a slide).
+    pub worst_joint: Option<(String, f64)>,
 }
 
 /// Runs the tracking loop over the whole reference (or until the model falls).
@@ -113,9 +115,12 @@ pub fn track_with_loads(
     let substeps = (dt / model.timestep() - 1e-9).ceil().max(1.0) as usize;
     let h = dt / substeps as f64;
     // The simulation runs on its own mjData; the QP's inverse dynamics on a scratch one.
+    // MuJoCo's muscles act on the step their control is applied in (`actearly`): the QP plans
+    // each step's force from the activation it reaches, and a force one step late is a
+    // mismatch that a light segment (the swinging foot) turns into degrees of error.
     let sim_model = match pipeline {
         Pipeline::Elastic => model.with_timestep(h).with_actuation_disabled(),
-        _ => model.with_timestep(h),
+        _ => model.with_timestep(h).with_early_activation(),
     };
     let sim_model = match loads {
         Some(_) => sim_model.with_contacts_disabled(),
@@ -162,7 +167,9 @@ pub fn track_with_loads(
         qpos: Vec::new(),
         joint_rms: 0.0,
         root_position_rms_m: 0.0,
+        worst_joint: None,
     };
+    let mut per_joint = vec![0.0; index.joints.len()];
     sim.set_kinematics(&reference.qpos[0], &reference.qvel[0])?;
     // Activation and fiber states; set from the first step's solution.
     let mut act: Vec<f64> = Vec::new();
@@ -208,6 +215,13 @@ pub fn track_with_loads(
         if at_frame {
             let (j, n, r) = frame_tracking_error(model, &err);
             (joint_sq, joint_n, root_sq) = (joint_sq + j, joint_n + n, root_sq + r);
+            for (sq, j) in per_joint.iter_mut().zip(&index.joints) {
+                if matches!(j.kind, JointKind::Hinge | JointKind::Slide)
+                    && model.body_frame(j.body).parent != 0
+                {
+                    *sq += err[j.dof_adr] * err[j.dof_adr];
+                }
+            }
         }
         let prev = (k > 0).then_some(&act[..]);
         let state = if k > 0 && pipeline == Pipeline::Elastic {
@@ -273,14 +287,16 @@ pub fn track_with_loads(
         // The step's applied forces: reserves, and for `elastic` the tendon forces of the
         // fiber states along the tendons.
         let applied = match (pipeline, millard) {
-            (Pipeline::Elastic, Some(ms)) => {
+            (Pipeline::Elastic, Some(_)) => {
                 // Lengths and moments are current: `forward` before the loop, `kinematics`
                 // after each step.
                 sim.length_jacobian(&mut lq);
                 let mut qfrc = reserve;
                 for m in 0..nm {
-                    let (l, vel) = s.lengths[m];
-                    let tension = ms[m].outputs(act[m], fibers[m], l, vel)?.tendon_force;
+                    // The tension the QP planned for the step's end (its line is the fiber's
+                    // tension one step ahead), as `actearly` for MuJoCo's muscles: the state's
+                    // own tension now would lag the plan by a step.
+                    let tension = s.forces[m];
                     let row = lq.row(index.actuators[red.muscles[m]].output);
                     for (x, g) in qfrc.iter_mut().zip(row.iter()) {
                         *x -= g * tension;
@@ -345,6 +361,12 @@ pub fn track_with_loads(
     let n = report.qpos.len().max(1) as f64;
     report.joint_rms = (joint_sq / joint_n.max(1) as f64).sqrt();
     report.root_position_rms_m = (root_sq / n).sqrt();
+    report.worst_joint = per_joint
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .filter(|(_, sq)| **sq > 0.0)
+        .map(|(i, &sq)| (index.joints[i].name.clone(), (sq / n).sqrt()));
     if !report.fell {
         report.completed_s = frames as f64 * dt;
     }

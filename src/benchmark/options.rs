@@ -1,0 +1,128 @@
+//! What a benchmark run is asked to do: the data set, models and pipelines, how activations are
+//! found (`Mode`, `Solver`), and what carries a tracked walk (`TrackGround`).
+
+use std::path::PathBuf;
+
+use crate::mirl::PolicySpec;
+use crate::solve::Pipeline;
+
+/// How the activations are found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Kinematic replay: inverse dynamics of the reference, muscle redundancy per frame.
+    Inverse,
+    /// Computed muscle control of a forward MuJoCo simulation along the reference.
+    Track,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Inverse => "inverse",
+            Mode::Track => "track",
+        }
+    }
+}
+
+/// What carries a walk's feet in `track` mode (recorded trials always apply their plates).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrackGround {
+    /// The kinematic replay's ground reaction, applied as external loads at the feet with
+    /// MuJoCo's contacts off, as CMC applies measured loads.
+    Replay,
+    /// MuJoCo's own soft contacts between the feet and the floor.
+    Contact,
+}
+
+impl TrackGround {
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackGround::Replay => "replay",
+            TrackGround::Contact => "contact",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<TrackGround> {
+        [TrackGround::Replay, TrackGround::Contact]
+            .into_iter()
+            .find(|s| s.name() == name)
+    }
+}
+
+/// How `inverse` mode solves the rigid and elastic pipelines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// Over the whole motion at once: direct collocation on IPOPT (`solve::trajectory`).
+    Trajectory,
+    /// Frame after frame: the per-frame QP (`solve::inverse`).
+    Frame,
+}
+
+impl Solver {
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Trajectory => "trajectory",
+            Solver::Frame => "frame",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Solver> {
+        [Solver::Trajectory, Solver::Frame]
+            .into_iter()
+            .find(|s| s.name() == name)
+    }
+
+    /// Whether `pipeline` in `mode` is solved over the whole motion (opensim-so, OpenSim's
+    /// static optimization, and `track` are always per frame).
+    pub fn whole_motion(self, mode: Mode, pipeline: Pipeline) -> bool {
+        self == Solver::Trajectory && mode == Mode::Inverse && pipeline != Pipeline::OpenSimSo
+    }
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub dataset: String,
+    pub models: Vec<String>,
+    /// None: the data set's default (rigid and elastic; with recorded trials also
+    /// opensim-so). Some(empty) runs only `policies`.
+    pub pipelines: Option<Vec<Pipeline>>,
+    pub mode: Mode,
+    /// How `inverse` mode solves the rigid and elastic pipelines.
+    pub solver: Solver,
+    /// What carries a walk's feet in `track` mode.
+    pub track_ground: TrackGround,
+    /// Source model the data set's walk is posed on.
+    pub source: String,
+    pub cycles: usize,
+    pub frames_per_cycle: usize,
+    /// Speed bins to run (None: all of the data set's).
+    pub bins: Option<Vec<String>>,
+    pub out: PathBuf,
+    pub force: bool,
+    /// Trained policies rolled out as a `policy` pipeline, by model name (feature `rl`).
+    pub policies: Vec<(String, PolicySpec)>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            dataset: "schwartz2008".into(),
+            models: vec!["mm240-2d".into(), "mm240-3d".into()],
+            pipelines: None,
+            mode: Mode::Inverse,
+            solver: Solver::Frame,
+            track_ground: TrackGround::Replay,
+            source: "mm240-3d".into(),
+            cycles: 3,
+            frames_per_cycle: 100,
+            bins: None,
+            out: PathBuf::from("results/schwartz2008"),
+            force: false,
+            policies: Vec::new(),
+        }
+    }
+}
