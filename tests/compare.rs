@@ -141,6 +141,7 @@ fn arm_flexion(force: f64, acceleration: f64) -> Reference {
         start: 0.0,
         lab: None,
         carry: None,
+        ground: Vec::new(),
     }
 }
 

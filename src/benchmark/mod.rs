@@ -27,7 +27,7 @@ mod policy;
 mod recorded;
 mod results;
 use inputs::{Inputs, SCALED};
-pub use options::{Mode, Options, Solver, TrackGround};
+pub use options::{Ground, Mode, Options, Solver};
 use policy::{check_policies, roll_out_policy};
 pub use recorded::recorded_trial;
 use recorded::{Recorded, TrialRun};
@@ -201,6 +201,9 @@ pub fn run(
                 .into(),
         ));
     }
+    if options.mode == Mode::Inverse && options.ground == Ground::Contact {
+        return Err(BenchmarkError::Invalid(CONTACT_IN_REPLAY.into()));
+    }
     let weights = fit::read_match(fit::DEFAULT_MATCH, "default match table")?;
     stages.push((
         "load data and models".to_owned(),
@@ -297,6 +300,7 @@ pub fn run(
         "dataset": options.dataset,
         "mode": options.mode.name(),
         "solver": options.solver.name(),
+        "ground": options.ground.name(),
         "pipelines": pipelines.iter().map(|p| p.name()).collect::<Vec<_>>(),
         "trials": inputs.user.as_ref().map(|u| {
             u.trial_kinds
@@ -333,7 +337,10 @@ pub fn run(
     })
 }
 
-/// One walked reference solved with `pipeline`.
+const CONTACT_IN_REPLAY: &str = "--ground contact: MuJoCo's contacts act in a forward \
+    simulation (--mode track); kinematic replay takes carried or free";
+
+/// One walked reference solved with `pipeline`, its feet carried as `run.ground` says.
 fn solve_walk(
     reference: &Reference,
     pipeline: Pipeline,
@@ -341,25 +348,49 @@ fn solve_walk(
     run: &Options,
 ) -> Result<InverseResult, BenchmarkError> {
     let options = InverseOptions::default();
+    let carried = match run.ground {
+        Ground::Carried => Some(MeasuredLoads::carried(reference)?),
+        _ => None,
+    };
     if run.solver.whole_motion(run.mode, pipeline) {
         // A walk repeats its cycle: one cycle is solved, periodic.
         let period = Some(reference.cycle_frames);
         let settings = solve::TrajectoryOptions::default();
         return Ok(solve::trajectory(
-            reference, pipeline, elastic, &options, None, period, &settings,
+            reference,
+            pipeline,
+            elastic,
+            &options,
+            carried.as_ref(),
+            period,
+            &settings,
         )?);
     }
     let track = TrackOptions::default();
-    Ok(match (run.mode, run.track_ground) {
-        (Mode::Inverse, _) => solve::inverse(reference, pipeline, elastic, &options)?,
-        (Mode::Track, TrackGround::Contact) => {
+    Ok(match (run.mode, run.ground) {
+        (Mode::Inverse, Ground::Carried) => {
+            solve::inverse_carried(reference, pipeline, elastic, &options)?
+        }
+        (Mode::Inverse, Ground::Free) => solve::inverse(reference, pipeline, elastic, &options)?,
+        (Mode::Inverse, Ground::Contact) => {
+            return Err(BenchmarkError::Invalid(CONTACT_IN_REPLAY.into()));
+        }
+        (Mode::Track, Ground::Contact) => {
             solve::track(reference, pipeline, elastic, &options, &track)?
         }
-        (Mode::Track, TrackGround::Replay) => {
-            // The replay's own ground reaction carries the simulation: what the muscles
-            // balanced there, they balance here.
+        (Mode::Track, Ground::Carried) => solve::track_with_loads(
+            reference,
+            pipeline,
+            elastic,
+            &options,
+            &track,
+            carried.as_ref(),
+        )?,
+        (Mode::Track, Ground::Free) => {
+            // The replay's placed reaction carries the simulation.
             let replay = solve::inverse(reference, pipeline, elastic, &options)?;
-            let loads = MeasuredLoads::placed(reference, &replay.ground)?;
+            let dt = 1.0 / reference.fps;
+            let loads = MeasuredLoads::placed(reference.start, dt, replay.ground);
             solve::track_with_loads(reference, pipeline, elastic, &options, &track, Some(&loads))?
         }
     })

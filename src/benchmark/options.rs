@@ -1,5 +1,5 @@
 //! What a benchmark run is asked to do: the data set, models and pipelines, how activations are
-//! found (`Mode`, `Solver`), and what carries a tracked walk (`TrackGround`).
+//! found (`Mode`, `Solver`), and what carries a walk's feet (`Ground`).
 
 use std::path::PathBuf;
 
@@ -25,27 +25,33 @@ impl Mode {
     }
 }
 
-/// What carries a walk's feet in `track` mode (recorded trials always apply their plates).
+/// What carries a walk's feet (recorded trials always apply their own plates).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
-pub enum TrackGround {
-    /// The kinematic replay's ground reaction, applied as external loads at the feet with
-    /// MuJoCo's contacts off, as CMC applies measured loads.
-    Replay,
-    /// MuJoCo's own soft contacts between the feet and the floor.
+pub enum Ground {
+    /// The ground reaction the carried walk was built with (`retarget::carry`: it balances the
+    /// whole body and follows the data set's reaction where it has one), applied as external
+    /// loads at the feet, as a recorded trial applies its plates; in `track`, with MuJoCo's
+    /// contacts off, as CMC applies measured loads.
+    Carried,
+    /// Placed by each frame's QP at the foot points, together with the activations; in `track`,
+    /// the per-frame replay's placed reaction applied as loads.
+    Free,
+    /// `track` only: MuJoCo's own soft contacts between the feet and the floor.
     Contact,
 }
 
-impl TrackGround {
+impl Ground {
     pub fn name(self) -> &'static str {
         match self {
-            TrackGround::Replay => "replay",
-            TrackGround::Contact => "contact",
+            Ground::Carried => "carried",
+            Ground::Free => "free",
+            Ground::Contact => "contact",
         }
     }
 
-    pub fn parse(name: &str) -> Option<TrackGround> {
-        [TrackGround::Replay, TrackGround::Contact]
+    pub fn parse(name: &str) -> Option<Ground> {
+        [Ground::Carried, Ground::Free, Ground::Contact]
             .into_iter()
             .find(|s| s.name() == name)
     }
@@ -93,8 +99,8 @@ pub struct Options {
     pub mode: Mode,
     /// How `inverse` mode solves the rigid and elastic pipelines.
     pub solver: Solver,
-    /// What carries a walk's feet in `track` mode.
-    pub track_ground: TrackGround,
+    /// What carries a walk's feet.
+    pub ground: Ground,
     /// Source model the data set's walk is posed on.
     pub source: String,
     pub cycles: usize,
@@ -115,7 +121,7 @@ impl Default for Options {
             pipelines: None,
             mode: Mode::Inverse,
             solver: Solver::Frame,
-            track_ground: TrackGround::Replay,
+            ground: Ground::Carried,
             source: "mm240-3d".into(),
             cycles: 3,
             frames_per_cycle: 100,

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use musclebench::benchmark::{self, Mode, Options, Progress, Solver, TrackGround};
+use musclebench::benchmark::{self, Ground, Mode, Options, Progress, Solver};
 use musclebench::mirl::{ActionScale, PolicySpec};
 use musclebench::solve::Pipeline;
 use musclebench::{cli, score};
@@ -40,10 +40,11 @@ struct RunArgs {
     /// inverse (kinematic replay) or track (forward simulation).
     #[arg(long, default_value = "inverse")]
     mode: String,
-    /// What carries a walk's feet in track mode: replay (the kinematic replay's ground reaction
-    /// as external loads, contacts off, as CMC) or contact (MuJoCo's soft contacts).
-    #[arg(long, default_value = "replay")]
-    track_ground: String,
+    /// What carries a walk's feet: carried (the ground reaction the walk was built with, as
+    /// external loads; track: contacts off, as CMC), free (placed by each frame's QP) or, in
+    /// track mode, contact (MuJoCo's soft contacts).
+    #[arg(long, default_value = "carried")]
+    ground: String,
     /// How inverse mode solves rigid and elastic: frame (the per-frame QP) or trajectory (the
     /// whole motion at once, direct collocation on IPOPT; docs/method.md says where it stands).
     #[arg(long, default_value = "frame")]
@@ -158,10 +159,10 @@ fn benchmark(a: RunArgs) -> Result<()> {
         "track" => Mode::Track,
         other => bail!("--mode: unknown mode `{other}` (inverse, track)"),
     };
-    let track_ground = TrackGround::parse(&a.track_ground).with_context(|| {
+    let ground = Ground::parse(&a.ground).with_context(|| {
         format!(
-            "--track-ground: unknown ground `{}` (replay, contact)",
-            a.track_ground
+            "--ground: unknown ground `{}` (carried, free, contact)",
+            a.ground
         )
     })?;
     let solver = Solver::parse(&a.solver).with_context(|| {
@@ -209,7 +210,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
         pipelines,
         mode,
         solver,
-        track_ground,
+        ground,
         cycles: a.cycles,
         bins: a.bins.clone(),
         out,

@@ -106,6 +106,7 @@ pub fn read_npz(path: &Path, model: &Model, clip: usize) -> Result<Reference, Mi
         start: 0.0,
         lab: None,
         carry: None,
+        ground: Vec::new(),
     })
 }
 

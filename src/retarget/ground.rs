@@ -49,6 +49,16 @@ impl Feet {
     }
 }
 
+/// A contact force at a foot: the foot geom it acts under (its index in [`foot_geoms`]), the
+/// body, the point in the body's frame (m) and the world force (N).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct FootForce {
+    pub foot: usize,
+    pub body: usize,
+    pub point: [f64; 3],
+    pub force: [f64; 3],
+}
+
 /// One colliding foot geom.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FootGeom {

@@ -75,6 +75,9 @@ pub struct Reference {
     pub ground_error: (f64, f64),
     /// How the ground carries a walked stride ([`carry`]); None for recorded motion.
     pub carry: Option<carry::CarryReport>,
+    /// For a carried walk, the ground reaction that carries it, per frame of one cycle (frame k
+    /// of the reference takes entry k mod `cycle_frames`); empty otherwise.
+    pub ground: Vec<Vec<ground::FootForce>>,
     /// Seconds spent fitting per frame.
     pub fit_seconds_per_frame: f64,
     /// Time of the first frame (s): 0 for walks, the recording's own for recorded motion.
@@ -159,7 +162,7 @@ pub fn walk_reference(
     };
     let carried =
         carry::carry_stride(target, &mut stride, h, &axes, bin, &CarryOptions::default())?;
-    let ground_error = (carried.penetration_m, carried.float_m);
+    let ground_error = (carried.report.penetration_m, carried.report.float_m);
 
     // Velocities and accelerations on the periodic stride, then the cycles with progression.
     let m = cycle_frames;
@@ -192,7 +195,8 @@ pub fn walk_reference(
         fit_seconds_per_frame,
         start: 0.0,
         lab: None,
-        carry: Some(carried),
+        carry: Some(carried.report),
+        ground: carried.forces,
     };
     for k in 0..cycles * m {
         let t = k as f64 * h;

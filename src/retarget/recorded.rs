@@ -142,5 +142,6 @@ fn fit_recorded(
         start: 0.0,
         lab: None,
         carry: None,
+        ground: Vec::new(),
     })
 }

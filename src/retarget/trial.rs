@@ -208,6 +208,7 @@ pub fn trial_reference(
         start: input.storage.time[0],
         lab: Some(LabFrame::of(posed_on)),
         carry: None,
+        ground: Vec::new(),
     };
     Ok(Trial {
         reference,

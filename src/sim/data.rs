@@ -266,6 +266,17 @@ impl Data {
     pub fn body_quat(&self, b: usize) -> [f64; 4] {
         self.raw.xquat()[b]
     }
+    /// The world point `x` in body `b`'s frame: R' (x - p), R = `xmat`.
+    pub fn body_point(&self, b: usize, x: [f64; 3]) -> [f64; 3] {
+        let (p, r) = (self.raw.xpos()[b], self.raw.xmat()[b]);
+        let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
+        [0, 1, 2].map(|c| (0..3).map(|i| r[3 * i + c] * d[i]).sum())
+    }
+    /// The point `local` of body `b`'s frame in the world: p + R local.
+    pub fn world_point(&self, b: usize, local: [f64; 3]) -> [f64; 3] {
+        let (p, r) = (self.raw.xpos()[b], self.raw.xmat()[b]);
+        [0, 1, 2].map(|i| p[i] + (0..3).map(|c| r[3 * i + c] * local[c]).sum::<f64>())
+    }
     /// World direction of joint `j`'s axis (`xaxis`; hinges and slides).
     pub fn joint_axis(&self, j: usize) -> [f64; 3] {
         self.raw.xaxis()[j]

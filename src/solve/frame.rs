@@ -9,13 +9,14 @@ use rayon::prelude::*;
 
 use super::SolveError;
 use super::fiber::{Fibers, Tangent, elastic_line};
-use super::loads::{GroundForce, MeasuredLoads};
+use super::loads::MeasuredLoads;
 use super::problem::{ElasticMuscles, InverseOptions, Pipeline, reachable};
 use super::qp::BoxQp;
 pub(crate) use super::rows::held_dofs;
 use super::rows::{foot_geoms, row_names};
 use crate::muscle::millard::Millard;
 use crate::muscle::mujoco::RigidMuscle;
+use crate::retarget::ground::FootForce;
 use crate::sim::{Data, GeomShape, Model};
 
 /// One frame to solve: the state, the accelerations asked for, and its time (measured loads
@@ -42,7 +43,7 @@ pub(crate) struct FrameSolution {
     pub net: Vec<f64>,
     pub vertical_grf: f64,
     /// The ground reaction the QP placed at the feet (none with measured loads).
-    pub ground: Vec<GroundForce>,
+    pub ground: Vec<FootForce>,
     pub converged: bool,
     /// Largest reserve on a joint (non-root) row.
     pub reserve: f64,
@@ -558,10 +559,10 @@ impl<'a> Redundancy<'a> {
             .contacts
             .iter()
             .enumerate()
-            .map(|(c, &(foot, body, point))| GroundForce {
+            .map(|(c, &(foot, body, point))| FootForce {
                 foot,
                 body,
-                point,
+                point: d.body_point(body, point),
                 force: [0, 1, 2].map(|axis| weight * s.x[nm + 3 * c + axis]),
             })
             .collect();

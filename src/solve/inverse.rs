@@ -92,7 +92,35 @@ pub fn inverse_with_loads(
     options: &InverseOptions,
     loads: Option<&MeasuredLoads>,
 ) -> Result<InverseResult, SolveError> {
-    solve_frames(reference, pipeline, elastic, options, loads, false).map(|r| r.0)
+    // A recorded trial's coordinates that its IK never moves are held (see `solve_frames`).
+    let hold_still = loads.is_some();
+    solve_frames(
+        reference, pipeline, elastic, options, loads, hold_still, false,
+    )
+    .map(|r| r.0)
+}
+
+/// Solves every frame of a walked `reference` with the ground reaction that carries it
+/// (`retarget::carry`, which follows the data set's reaction where it has one) applied as
+/// external loads: the muscles balance the walk's own reaction, not one the QP places where
+/// they have least to do. Every row keeps its balance, as with a solved ground.
+pub fn inverse_carried(
+    reference: &Reference,
+    pipeline: Pipeline,
+    elastic: Option<&ElasticMuscles>,
+    options: &InverseOptions,
+) -> Result<InverseResult, SolveError> {
+    let loads = MeasuredLoads::carried(reference)?;
+    solve_frames(
+        reference,
+        pipeline,
+        elastic,
+        options,
+        Some(&loads),
+        false,
+        false,
+    )
+    .map(|r| r.0)
 }
 
 /// [`inverse`], with every QP it solved, frame by frame (the instances of the QP bench).
@@ -102,7 +130,7 @@ pub fn inverse_qps(
     elastic: Option<&ElasticMuscles>,
     options: &InverseOptions,
 ) -> Result<(InverseResult, Vec<BoxQp>), SolveError> {
-    solve_frames(reference, pipeline, elastic, options, None, true)
+    solve_frames(reference, pipeline, elastic, options, None, false, true)
 }
 
 fn solve_frames(
@@ -111,6 +139,7 @@ fn solve_frames(
     elastic: Option<&ElasticMuscles>,
     options: &InverseOptions,
     loads: Option<&MeasuredLoads>,
+    hold_still: bool,
     record: bool,
 ) -> Result<(InverseResult, Vec<BoxQp>), SolveError> {
     let started = std::time::Instant::now();
@@ -121,7 +150,7 @@ fn solve_frames(
     // In a recorded trial a coordinate the IK never moves is held by its joint, as OpenSim leaves
     // a locked coordinate out of its constraints (a walk's ground reaction is the QP's own, and
     // keeps every row; see docs/method.md).
-    if loads.is_some() {
+    if hold_still {
         red.hold(&held_dofs(model, &reference.qpos));
     }
     let (nm, dt) = (red.muscles.len(), red.dt);

@@ -17,6 +17,7 @@ use opensim_convert::{BoundLoads, ExternalForce};
 
 use super::SolveError;
 use crate::retarget::Reference;
+use crate::retarget::ground::FootForce;
 use crate::retarget::lab::LabFrame;
 use crate::sim::{Data, Model};
 
@@ -53,22 +54,12 @@ enum Source {
     Placed(PlacedGround),
 }
 
-/// One contact force a solve placed: the foot geom it acts under (its slot among the model's
-/// foot geoms), the body, the world point and the world force (N).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct GroundForce {
-    pub foot: usize,
-    pub body: usize,
-    pub point: [f64; 3],
-    pub force: [f64; 3],
-}
-
 /// Ground forces per frame, their points in their bodies' frames.
 #[derive(Debug, Clone)]
 struct PlacedGround {
     start: f64,
     dt: f64,
-    frames: Vec<Vec<GroundForce>>,
+    frames: Vec<Vec<FootForce>>,
 }
 
 /// What the loads apply at one instant, in the world frame.
@@ -134,45 +125,32 @@ impl MeasuredLoads {
         })
     }
 
-    /// The ground reaction a solve of `reference` placed at each of its frames (`ground`, world
-    /// points and forces at the reference's poses) as loads fixed in the feet.
-    pub fn placed(
-        reference: &Reference,
-        ground: &[Vec<GroundForce>],
-    ) -> Result<MeasuredLoads, SolveError> {
-        let frames = reference.qpos.len();
-        if ground.len() != frames || frames < 2 {
+    /// Ground forces at the feet, one list per frame from `start`, `dt` apart, each at a point
+    /// fixed in its body; linear in time between frames.
+    pub fn placed(start: f64, dt: f64, frames: Vec<Vec<FootForce>>) -> MeasuredLoads {
+        MeasuredLoads {
+            source: Source::Placed(PlacedGround { start, dt, frames }),
+        }
+    }
+
+    /// The ground reaction that carries a walked `reference` (`retarget::carry`), over all its
+    /// frames; an error for a reference without one.
+    pub fn carried(reference: &Reference) -> Result<MeasuredLoads, SolveError> {
+        let m = reference.ground.len();
+        if m == 0 || reference.cycle_frames != m || reference.qpos.len() < 2 {
             return Err(SolveError::Invalid(format!(
-                "{}: a placed ground reaction needs one entry per frame of at least two ({} for {frames})",
-                reference.model.label(),
-                ground.len()
+                "{}: the reference has no carried ground reaction (a walked data-set bin has one)",
+                reference.model.label()
             )));
         }
-        let mut d = reference.model.make_data();
-        let mut local = Vec::with_capacity(frames);
-        for (q, forces) in reference.qpos.iter().zip(ground) {
-            d.set_pose(q)?;
-            local.push(
-                forces
-                    .iter()
-                    .map(|g| {
-                        let (o, r) = (d.body_pos(g.body), d.body_quat(g.body));
-                        let arm = [0, 1, 2].map(|i| g.point[i] - o[i]);
-                        GroundForce {
-                            point: rotate([r[0], -r[1], -r[2], -r[3]], arm),
-                            ..*g
-                        }
-                    })
-                    .collect(),
-            );
-        }
-        Ok(MeasuredLoads {
-            source: Source::Placed(PlacedGround {
-                start: reference.start,
-                dt: 1.0 / reference.fps,
-                frames: local,
-            }),
-        })
+        let frames = (0..reference.qpos.len())
+            .map(|f| reference.ground[f % m].clone())
+            .collect();
+        Ok(MeasuredLoads::placed(
+            reference.start,
+            1.0 / reference.fps,
+            frames,
+        ))
     }
 
     /// First and last time the data cover (s).
@@ -276,11 +254,10 @@ impl PlacedGround {
                     (None, Some(q)) => (q.body, q.point, lerp(zero, q.force, s)),
                     (None, None) => unreachable!("a foot of either frame"),
                 };
-                let (o, r) = (d.body_pos(body), rotate(d.body_quat(body), local));
                 Wrench {
                     body,
                     force,
-                    point: [0, 1, 2].map(|i| o[i] + r[i]),
+                    point: d.world_point(body, local),
                     torque: zero,
                 }
             })

@@ -40,7 +40,7 @@ mod rows;
 pub mod track;
 
 pub use collocation::{Hessian, TrajectoryOptions, TrajectoryReport, trajectory};
-pub use inverse::{inverse, inverse_qps, inverse_with_loads};
+pub use inverse::{inverse, inverse_carried, inverse_qps, inverse_with_loads};
 pub use loads::MeasuredLoads;
 pub use problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline};
 pub use track::{TrackOptions, TrackReport, track, track_with_loads};

@@ -140,7 +140,7 @@ pub struct InverseResult {
     pub vertical_grf: Vec<f64>,
     /// Per frame, the ground reaction the solve placed at the feet (empty where the ground is
     /// measured, simulated, or not solved frame by frame).
-    pub ground: Vec<Vec<super::loads::GroundForce>>,
+    pub ground: Vec<Vec<crate::retarget::ground::FootForce>>,
     /// Frames where the QP did not converge.
     pub failures: Vec<usize>,
     /// Elastic equilibria without a solution, evaluated with a rigid tendon instead.

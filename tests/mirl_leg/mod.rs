@@ -68,6 +68,7 @@ pub fn leg_reference() -> Reference {
         start: 0.0,
         lab: None,
         carry: None,
+        ground: Vec::new(),
     }
 }
 

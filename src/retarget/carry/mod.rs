@@ -23,7 +23,7 @@ use crate::io::gaitdata::{Band, GRF_FORE_AFT, GRF_VERTICAL, SpeedBin};
 use crate::sim::{JointKind, Model};
 
 use super::RetargetError;
-use super::ground::{self, FootGeom};
+use super::ground::{self, FootForce, FootGeom};
 
 pub const G: f64 = 9.81;
 
@@ -82,6 +82,11 @@ pub struct CarryReport {
 pub struct ContactPoint {
     /// 0 right, 1 left.
     pub side: usize,
+    /// The foot geom (index in [`ground::foot_geoms`]), its body, and the point in the body's
+    /// frame (m).
+    pub foot: usize,
+    pub body: usize,
+    pub local: [f64; 3],
     /// Generalised force on each root row per newton of world force along x, y, z.
     pub columns: Vec<[f64; 3]>,
 }
@@ -112,11 +117,18 @@ pub struct CarryProblem {
     pub target: Option<Vec<[[f64; 2]; 2]>>,
 }
 
-/// Offsets (up, forward) per frame that let the ground carry the stride, with the report.
-pub fn carry(
-    p: &CarryProblem,
-    options: &CarryOptions,
-) -> Result<(Vec<[f64; 2]>, CarryReport), RetargetError> {
+/// A carried stride: per frame, the root's (up, forward) offsets and the ground reaction at
+/// the feet; and how it stands against the targets.
+#[derive(Debug, Clone)]
+pub struct Carried {
+    pub offsets: Vec<[f64; 2]>,
+    pub forces: Vec<Vec<FootForce>>,
+    pub report: CarryReport,
+}
+
+/// Offsets (up, forward) per frame that let the ground carry the stride, with the ground
+/// reaction that carries it and the report.
+pub fn carry(p: &CarryProblem, options: &CarryOptions) -> Result<Carried, RetargetError> {
     let m = p.lowest_foot.len();
     if m < 3 || p.demand.len() != m || p.response.len() != m || p.contacts.len() != m {
         return Err(RetargetError::Data(format!(
@@ -131,7 +143,28 @@ pub fn carry(
         ))
     })?;
     let report = qp::report(p, &solution);
-    Ok((solution.offsets, report))
+    let forces = p
+        .contacts
+        .iter()
+        .zip(&solution.forces)
+        .map(|(points, forces)| {
+            points
+                .iter()
+                .zip(forces)
+                .map(|(c, &force)| FootForce {
+                    foot: c.foot,
+                    body: c.body,
+                    point: c.local,
+                    force,
+                })
+                .collect()
+        })
+        .collect();
+    Ok(Carried {
+        offsets: solution.offsets,
+        forces,
+        report,
+    })
 }
 
 /// Each leg's data-set reaction at each of `frames` cycle points (body weights, both legs' vertical
@@ -266,11 +299,15 @@ pub fn problem(
         let lowest = points.iter().map(|p| p.2[2]).fold(f64::INFINITY, f64::min);
         let contacts = points
             .iter()
-            .filter(|(_, _, x)| x[2] <= lowest + options.contact_band)
-            .map(|&(side, body, x)| {
+            .enumerate()
+            .filter(|(_, (_, _, x))| x[2] <= lowest + options.contact_band)
+            .map(|(foot, &(side, body, x))| {
                 d.point_jacobian(body, x, &mut jac);
                 ContactPoint {
                     side,
+                    foot,
+                    body,
+                    local: d.body_point(body, x),
                     columns: dofs
                         .iter()
                         .map(|&i| [0, 1, 2].map(|axis| jac[axis * nv + i]))
@@ -363,14 +400,14 @@ pub fn carry_stride(
     axes: &RootAxes,
     bin: &SpeedBin,
     options: &CarryOptions,
-) -> Result<CarryReport, RetargetError> {
+) -> Result<Carried, RetargetError> {
     let p = problem(model, stride, h, axes, bin, options)?;
     let named = |e: RetargetError| RetargetError::Data(format!("speed bin `{}`: {e}", bin.name));
-    let (offsets, report) = carry(&p, options).map_err(named)?;
-    walkable(&p, &report, options).map_err(named)?;
-    for (q, o) in stride.iter_mut().zip(&offsets) {
+    let carried = carry(&p, options).map_err(named)?;
+    walkable(&p, &carried.report, options).map_err(named)?;
+    for (q, o) in stride.iter_mut().zip(&carried.offsets) {
         q[axes.up_qpos] += o[0];
         q[axes.forward_qpos] += o[1];
     }
-    Ok(report)
+    Ok(carried)
 }

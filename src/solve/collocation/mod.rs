@@ -212,8 +212,9 @@ fn nodes(
 }
 
 /// Solves the `rigid` or `elastic` pipeline over the whole of `reference` (see the module doc).
-/// `period`: the reference repeats every so many frames (a walk's cycle); `loads`: measured
-/// external loads in place of the contact forces.
+/// `period`: the reference repeats every so many frames (a walk's cycle); `loads`: external
+/// loads in place of the contact forces (a recorded trial's plates, without a period; or a
+/// walk's carried reaction).
 pub fn trajectory<'a>(
     reference: &Reference,
     pipeline: Pipeline,
@@ -231,7 +232,7 @@ pub fn trajectory<'a>(
         ));
     }
     let frames = reference.qpos.len();
-    let periodic = loads.is_none() && period.is_some_and(|p| p >= 3 && frames.is_multiple_of(p));
+    let periodic = period.is_some_and(|p| p >= 3 && frames.is_multiple_of(p));
     let count = if periodic {
         period.unwrap_or(frames)
     } else {
@@ -246,7 +247,8 @@ pub fn trajectory<'a>(
     }
     let mut red = Redundancy::new(model, reference.fps, pipeline, elastic, options)?;
     red.loads = loads;
-    if loads.is_some() {
+    // A recorded trial's coordinates that its IK never moves are held, as in `inverse`.
+    if loads.is_some() && period.is_none() {
         red.hold(&held_dofs(model, &reference.qpos));
     }
     let mut nodes = nodes(&mut red, reference, count, options)?;
