@@ -405,6 +405,11 @@ fn fill(
             out.needs_reserves.push(f);
         }
         out.demand.push(node.inverse_dynamics.clone());
+        if node.measured_vertical.is_some() {
+            // Under applied loads, inverse dynamics less the loads is the net joint moments
+            // (with contact variables the NLP's reaction would have to come off too: left out).
+            out.net.push(node.inverse_dynamics.clone());
+        }
         out.residuals.push(residual);
         out.forces.push(problem.tensions(x, k));
         let vertical = node.measured_vertical.unwrap_or_else(|| {
