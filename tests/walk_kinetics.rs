@@ -6,7 +6,6 @@ use musclebench::benchmark::{self, Options};
 use musclebench::models;
 use musclebench::retarget::{self, ground::Feet};
 use musclebench::sim::Model;
-use musclebench::solve::Pipeline;
 
 const G: f64 = 9.81;
 
@@ -55,11 +54,11 @@ fn a_walked_stride_never_asks_the_ground_to_pull_or_sink_on_either_model() {
 
 #[test]
 fn the_default_benchmarks_walks_leave_small_root_residuals() {
-    // The default run's models and bins, rigid pipeline, two cycles: the diagnostics it writes.
+    // The default run's models, bins and pipelines, two cycles: the diagnostics it writes. Under
+    // the carried reaction both pipelines balance the root alike.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let o = Options {
-        pipelines: Some(vec![Pipeline::Rigid]),
         cycles: 2,
         out: out.clone(),
         ..Options::default()
@@ -68,9 +67,9 @@ fn the_default_benchmarks_walks_leave_small_root_residuals() {
     let text = std::fs::read_to_string(out.join("diagnostics.json")).unwrap();
     let all: serde_json::Value = serde_json::from_str(&text).unwrap();
     let all = all.as_array().unwrap();
-    assert_eq!(all.len(), 10, "two models, five bins");
+    assert_eq!(all.len(), 20, "two models, five bins, two pipelines");
     for d in all {
-        let what = format!("{} {}", d["model"], d["bin"]);
+        let what = format!("{} {} {}", d["model"], d["pipeline"], d["bin"]);
         let residual = d["residual_force_rms_bw"].as_f64().unwrap();
         let acc = d["min_com_acceleration"].as_f64().unwrap();
         assert!(residual <= 0.03, "{what}: root residual {residual:.3} BW");
