@@ -292,7 +292,14 @@ pub fn run(
     stages.push((stage, t2.elapsed().as_secs_f64()));
 
     let t3 = Instant::now();
-    let assembled = assemble(&inputs, &walks, &trials, &solves, &results, &job_name);
+    let mut assembled = assemble(&inputs, &walks, &trials, &solves, &results, &job_name);
+    if !trials.is_empty() && options.ground != Ground::Carried {
+        // Said, not silently ignored: a recorded trial's feet are its plates'.
+        assembled.notes.push(format!(
+            "--ground {}: applies to walked bins; recorded trials apply their own ExternalLoads",
+            options.ground.name()
+        ));
+    }
     let diag_json = serde_json::to_string_pretty(&assembled.diagnostics)
         .expect("serialisable")
         .into_bytes();
