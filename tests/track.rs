@@ -150,10 +150,11 @@ fn a_walk_tracked_under_applied_ground_loads_keeps_the_replays_reserves_and_scor
                 tracked_r[i],
                 replay_r[i]
             );
-            // Tracking adds at most 12 N m RMS to the reserves the replay needs (MM240-3D's
-            // replay needs 9 to 24 N m RMS at the ankles itself: docs/method.md).
+            // The simulation needs what the replay needs: both bound each step's activation by
+            // the same dynamics (MM240-3D's replay itself needs 15 to 34 N m RMS, mostly at the
+            // ankles: docs/method.md).
             assert!(
-                t.reserve_rms <= k.reserve_rms + 12.0,
+                t.reserve_rms <= k.reserve_rms + 2.0,
                 "{what}: {:.2} N m RMS against the replay's {:.2}",
                 t.reserve_rms,
                 k.reserve_rms

@@ -10,7 +10,10 @@ use rayon::prelude::*;
 use super::SolveError;
 use super::fiber::{Fibers, Tangent, elastic_line};
 use super::loads::MeasuredLoads;
-use super::problem::{ElasticMuscles, InverseOptions, Pipeline, reachable};
+use super::problem::{
+    ElasticMuscles, InverseOptions, Pipeline, excitation, excitation_exact, reachable,
+    reachable_exact,
+};
 use super::qp::BoxQp;
 pub(crate) use super::rows::held_dofs;
 use super::rows::{foot_geoms, row_names};
@@ -118,6 +121,10 @@ pub(crate) struct Redundancy<'a> {
     /// `mj_inverse`, whose soft contacts give the reaction that the accelerations imply, and no
     /// contact forces in the QP. Otherwise the QP solves for the feet's reaction.
     pub simulated_ground: bool,
+    /// Activation bounds and excitations from the exact activation dynamics over a step (a
+    /// replay, a Millard muscle integrated to tolerance), or from forward Euler (MuJoCo's own
+    /// integrator, for its muscles in a simulation).
+    pub exact_activation: bool,
     /// With `simulated_ground`: the root's DoFs and the price of a root acceleration away from
     /// the one asked for, in N (or N m) per m/s^2 (rad/s^2). The root's accelerations are then
     /// chosen to minimise |root force|^2 + price^2 |acceleration change|^2 before the QP:
@@ -206,6 +213,7 @@ impl<'a> Redundancy<'a> {
             warm_mu: None,
             recorded: None,
             simulated_ground: false,
+            exact_activation: true,
             root: None,
             loads: None,
             fallbacks: 0,
@@ -318,6 +326,22 @@ impl<'a> Redundancy<'a> {
             .collect()
     }
 
+    /// The activations muscle `m` can reach one step after `a`.
+    fn reachable(&self, a: f64, m: usize) -> (f64, f64) {
+        match self.exact_activation {
+            true => reachable_exact(a, self.dt, self.tau[m]),
+            false => reachable(a, self.dt, self.tau[m]),
+        }
+    }
+
+    /// The excitation that moves muscle `m` from activation `a` to `next` in one step.
+    pub fn excitation(&self, a: f64, next: f64, m: usize) -> f64 {
+        match self.exact_activation {
+            true => excitation_exact(a, next, self.dt, self.tau[m]),
+            false => excitation(a, next, self.dt, self.tau[m]),
+        }
+    }
+
     /// Box bounds of the QP's variables: activations (within what activation dynamics reach
     /// from `prev` for the rigid and elastic pipelines; the muscle's [minimum activation, 1]
     /// for `opensim-so`), then the contacts' forces (free tangents, normal >= 0).
@@ -329,7 +353,7 @@ impl<'a> Redundancy<'a> {
         for m in 0..nm {
             let (mut lo, mut hi) = match (self.pipeline, prev) {
                 (Pipeline::OpenSimSo, _) | (_, None) => (0.0, 1.0),
-                (_, Some(p)) => reachable(p[m], self.dt, self.tau[m]),
+                (_, Some(p)) => self.reachable(p[m], m),
             };
             if let (true, Some(e)) = (self.pipeline.needs_millard(), self.elastic) {
                 // The Millard model's activation never goes below its minimum.

@@ -175,9 +175,117 @@ pub(crate) fn excitation(a: f64, next: f64, dt: f64, tau: [f64; 2]) -> f64 {
     u.clamp(0.0, 1.0)
 }
 
+/// Seconds that first-order activation dynamics (MuJoCo's and Millard's: tau_act (0.5 + 1.5 a)
+/// rising, tau_deact / (0.5 + 1.5 a) falling) take from `a0` to `a1` under the held excitation
+/// `u` (beyond `a1` in the direction of travel), integrated in closed form.
+fn activation_time(a0: f64, a1: f64, u: f64, tau: [f64; 2]) -> f64 {
+    if a1 >= a0 {
+        // (0.5 + 1.5 x) / (u - x) = (0.5 + 1.5 u) / (u - x) - 1.5
+        tau[0] * ((0.5 + 1.5 * u) * ((u - a0) / (u - a1)).ln() - 1.5 * (a1 - a0))
+    } else {
+        // 1 / ((u - x)(0.5 + 1.5 x)) = (1 / (u - x) + 1.5 / (0.5 + 1.5 x)) / (0.5 + 1.5 u)
+        let log = ((a0 - u) / (a1 - u)).ln() + ((0.5 + 1.5 * a1) / (0.5 + 1.5 * a0)).ln();
+        tau[1] * log / (0.5 + 1.5 * u)
+    }
+}
+
+/// The root of a decreasing `f` on [lo, hi] by bisection (to round-off).
+fn bisect(mut lo: f64, mut hi: f64, f: impl Fn(f64) -> f64) -> f64 {
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if f(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Activation bounds `dt` after `a` under the exact first-order dynamics: full excitation and
+/// none held over `dt` (forward Euler over a 10 ms frame lets a muscle at rest reach full
+/// activation; the dynamics reach about half).
+pub(crate) fn reachable_exact(a: f64, dt: f64, tau: [f64; 2]) -> (f64, f64) {
+    let a = a.clamp(0.0, 1.0);
+    // Falling with u = 0: x / (0.5 + 1.5 x) decays as exp(-t / (2 tau_deact)).
+    let r = a / (0.5 + 1.5 * a) * (-dt / (2.0 * tau[1])).exp();
+    let down = 0.5 * r / (1.0 - 1.5 * r);
+    let up = if a >= 1.0 {
+        1.0
+    } else {
+        bisect(a, 1.0, |x| dt - activation_time(a, x, 1.0, tau))
+    };
+    (down.clamp(0.0, a), up.clamp(a, 1.0))
+}
+
+/// The held excitation that moves activation from `a` to `next` in `dt` under the exact
+/// dynamics (the inverse of [`reachable_exact`]'s integration), clamped to [0, 1].
+pub(crate) fn excitation_exact(a: f64, next: f64, dt: f64, tau: [f64; 2]) -> f64 {
+    let (down, up) = reachable_exact(a, dt, tau);
+    if next >= up {
+        return 1.0;
+    }
+    if next <= down {
+        return 0.0;
+    }
+    if next > a {
+        // The time to reach `next` falls as u rises from `next` to 1.
+        bisect(next, 1.0, |u| activation_time(a, next, u, tau) - dt)
+    } else if next < a {
+        // ... and as u falls from `next` to 0.
+        bisect(0.0, next, |u| dt - activation_time(a, next, u, tau))
+    } else {
+        a
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Forward Euler of the activation dynamics at `u`, in 10^5 steps over `dt`.
+    fn integrate(mut a: f64, u: f64, dt: f64, tau: [f64; 2]) -> f64 {
+        let n = 100_000;
+        let h = dt / n as f64;
+        for _ in 0..n {
+            let s = 0.5 + 1.5 * a;
+            let t = if u > a { tau[0] * s } else { tau[1] / s };
+            a += h * (u - a) / t;
+        }
+        a
+    }
+
+    #[test]
+    fn exact_bounds_and_excitations_agree_with_a_fine_integration() {
+        let (tau, dt) = ([0.015, 0.05], 0.0105);
+        for a in [0.0, 0.01, 0.3, 0.7, 0.99] {
+            let (down, up) = reachable_exact(a, dt, tau);
+            assert!(
+                (up - integrate(a, 1.0, dt, tau)).abs() < 1e-4,
+                "{a}: up {up}"
+            );
+            assert!(
+                (down - integrate(a, 0.0, dt, tau)).abs() < 1e-4,
+                "{a}: down {down}"
+            );
+            for next in [0.5 * (a + up), 0.5 * (a + down)] {
+                let u = excitation_exact(a, next, dt, tau);
+                let reached = integrate(a, u, dt, tau);
+                assert!(
+                    (reached - next).abs() < 1e-4,
+                    "{a} -> {next}: u {u}, {reached}"
+                );
+            }
+        }
+        // From rest, forward Euler over the frame reaches 1; the dynamics about half
+        // (closed form: 2 ln(1 / (1 - a)) - 1.5 a = dt / tau_act = 0.7 at a = 0.52).
+        let (_, up) = reachable_exact(0.0, dt, tau);
+        assert!((up - 0.52).abs() < 0.01, "{up}");
+        assert_eq!(reachable(0.0, dt, tau).1, 1.0);
+    }
 
     #[test]
     fn the_excitation_reaches_the_activation_it_was_made_for() {

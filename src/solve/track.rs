@@ -28,7 +28,9 @@ use super::SolveError;
 use super::fiber::{Fibers, equilibrium_fiber};
 use super::frame::{FrameInput, Redundancy};
 use super::loads::MeasuredLoads;
-use super::problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, excitation};
+use super::problem::{
+    ElasticMuscles, InverseOptions, InverseResult, Pipeline, excitation, excitation_exact,
+};
 use crate::muscle::millard::{MuscleState, Tolerance, drive::Sampled};
 use crate::retarget::Reference;
 use crate::sim::JointKind;
@@ -106,6 +108,9 @@ pub fn track_with_loads(
     }
     let mut red = Redundancy::new(model, reference.fps, pipeline, elastic, options)?;
     red.simulated_ground = loads.is_none();
+    // MuJoCo integrates its muscles' activations by forward Euler over the step; the elastic
+    // pipeline's Millard states are integrated to tolerance, i.e. exactly.
+    red.exact_activation = pipeline == Pipeline::Elastic;
     red.loads = loads;
     let (nm, dt) = (red.muscles.len(), red.dt);
     let index = model.index();
@@ -259,7 +264,10 @@ pub fn track_with_loads(
             out.needs_reserves.push(f);
         }
         let u: Vec<f64> = (0..nm)
-            .map(|m| excitation(act[m], s.activations[m], h, act_tau[m]))
+            .map(|m| match red.exact_activation {
+                true => excitation_exact(act[m], s.activations[m], h, act_tau[m]),
+                false => excitation(act[m], s.activations[m], h, act_tau[m]),
+            })
             .collect();
         // Reserves and residuals act on the independent coordinates, as CMC's reserve and
         // residual actuators.
