@@ -10,10 +10,7 @@ use rayon::prelude::*;
 use super::SolveError;
 use super::fiber::{Fibers, Tangent, elastic_line};
 use super::loads::MeasuredLoads;
-use super::problem::{
-    ElasticMuscles, InverseOptions, Pipeline, excitation, excitation_exact, reachable,
-    reachable_exact,
-};
+use super::problem::{ElasticMuscles, InverseOptions, Pipeline, step_bounds};
 use super::qp::BoxQp;
 pub(crate) use super::rows::held_dofs;
 use super::rows::{foot_geoms, row_names};
@@ -326,22 +323,6 @@ impl<'a> Redundancy<'a> {
             .collect()
     }
 
-    /// The activations muscle `m` can reach one step after `a`.
-    fn reachable(&self, a: f64, m: usize) -> (f64, f64) {
-        match self.exact_activation {
-            true => reachable_exact(a, self.dt, self.tau[m]),
-            false => reachable(a, self.dt, self.tau[m]),
-        }
-    }
-
-    /// The excitation that moves muscle `m` from activation `a` to `next` in one step.
-    pub fn excitation(&self, a: f64, next: f64, m: usize) -> f64 {
-        match self.exact_activation {
-            true => excitation_exact(a, next, self.dt, self.tau[m]),
-            false => excitation(a, next, self.dt, self.tau[m]),
-        }
-    }
-
     /// Box bounds of the QP's variables: activations (within what activation dynamics reach
     /// from `prev` for the rigid and elastic pipelines; the muscle's [minimum activation, 1]
     /// for `opensim-so`), then the contacts' forces (free tangents, normal >= 0).
@@ -353,7 +334,7 @@ impl<'a> Redundancy<'a> {
         for m in 0..nm {
             let (mut lo, mut hi) = match (self.pipeline, prev) {
                 (Pipeline::OpenSimSo, _) | (_, None) => (0.0, 1.0),
-                (_, Some(p)) => self.reachable(p[m], m),
+                (_, Some(p)) => step_bounds(self.exact_activation, p[m], self.dt, self.tau[m]),
             };
             if let (true, Some(e)) = (self.pipeline.needs_millard(), self.elastic) {
                 // The Millard model's activation never goes below its minimum.

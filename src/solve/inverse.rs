@@ -7,7 +7,7 @@ use super::SolveError;
 use super::fiber::{Fiber, Fibers, equilibrium_fiber, step_fiber};
 use super::frame::{FrameInput, FrameSolution, Redundancy, held_dofs};
 use super::loads::MeasuredLoads;
-use super::problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline};
+use super::problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, step_excitation};
 use super::qp::BoxQp;
 use crate::retarget::Reference;
 
@@ -64,7 +64,7 @@ impl InverseResult {
         let a = &s.activations;
         self.excitations.push(match prev {
             Some(p) => (0..a.len())
-                .map(|m| red.excitation(p[m], a[m], m))
+                .map(|m| step_excitation(red.exact_activation, p[m], a[m], red.dt, red.tau[m]))
                 .collect(),
             None => a.clone(),
         });

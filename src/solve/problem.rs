@@ -242,6 +242,22 @@ pub(crate) fn excitation_exact(a: f64, next: f64, dt: f64, tau: [f64; 2]) -> f64
     }
 }
 
+/// One step's activation bounds from `a`: exact dynamics, or forward Euler (MuJoCo's integrator).
+pub(crate) fn step_bounds(exact: bool, a: f64, dt: f64, tau: [f64; 2]) -> (f64, f64) {
+    match exact {
+        true => reachable_exact(a, dt, tau),
+        false => reachable(a, dt, tau),
+    }
+}
+
+/// The excitation that moves activation from `a` to `next` in one step, as [`step_bounds`].
+pub(crate) fn step_excitation(exact: bool, a: f64, next: f64, dt: f64, tau: [f64; 2]) -> f64 {
+    match exact {
+        true => excitation_exact(a, next, dt, tau),
+        false => excitation(a, next, dt, tau),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -28,9 +28,7 @@ use super::SolveError;
 use super::fiber::{Fibers, equilibrium_fiber};
 use super::frame::{FrameInput, Redundancy};
 use super::loads::MeasuredLoads;
-use super::problem::{
-    ElasticMuscles, InverseOptions, InverseResult, Pipeline, excitation, excitation_exact,
-};
+use super::problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline, step_excitation};
 use crate::muscle::millard::{MuscleState, Tolerance, drive::Sampled};
 use crate::retarget::Reference;
 use crate::sim::JointKind;
@@ -264,9 +262,14 @@ pub fn track_with_loads(
             out.needs_reserves.push(f);
         }
         let u: Vec<f64> = (0..nm)
-            .map(|m| match red.exact_activation {
-                true => excitation_exact(act[m], s.activations[m], h, act_tau[m]),
-                false => excitation(act[m], s.activations[m], h, act_tau[m]),
+            .map(|m| {
+                step_excitation(
+                    red.exact_activation,
+                    act[m],
+                    s.activations[m],
+                    h,
+                    act_tau[m],
+                )
             })
             .collect();
         // Reserves and residuals act on the independent coordinates, as CMC's reserve and
