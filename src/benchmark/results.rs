@@ -32,6 +32,9 @@ pub struct Diagnostics {
     /// RMS and max over frames of the largest joint reserve (N m).
     pub reserve_rms: f64,
     pub reserve_max: f64,
+    /// The joint rows whose reserve is over the report threshold at some frame, dearest first:
+    /// where the muscles fall short.
+    pub reserve_joints: Vec<JointReserve>,
     /// RMS over frames of the root residual (largest component, N or N m).
     pub root_residual_rms: f64,
     /// The root residuals as OpenSim reports them: the largest force component (N) and the
@@ -171,6 +174,39 @@ pub(super) fn channels(
     }
 }
 
+/// One joint row's reserve over the motion (N m, or N for a slide).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct JointReserve {
+    pub joint: String,
+    pub rms: f64,
+    pub max: f64,
+}
+
+/// Per joint row (not the root's): the RMS and largest |reserve| over frames, for the rows over
+/// `threshold` at some frame, by RMS, largest first (ties keep the rows' order).
+pub fn joint_reserves(
+    rows: &[String],
+    root_rows: &[bool],
+    residuals: &[Vec<f64>],
+    threshold: f64,
+) -> Vec<JointReserve> {
+    let n = residuals.len().max(1) as f64;
+    let mut out: Vec<JointReserve> = (0..rows.len())
+        .filter(|&i| !root_rows.get(i).copied().unwrap_or(false))
+        .map(|i| {
+            let column = residuals.iter().map(|r| r[i].abs());
+            JointReserve {
+                joint: rows[i].clone(),
+                rms: (column.clone().map(|v| v * v).sum::<f64>() / n).sqrt(),
+                max: column.fold(0.0, f64::max),
+            }
+        })
+        .filter(|j| j.max > threshold)
+        .collect();
+    out.sort_by(|a, b| b.rms.total_cmp(&a.rms));
+    out
+}
+
 pub(super) fn diagnostics(
     model: &str,
     pipeline: &str,
@@ -215,6 +251,12 @@ pub(super) fn diagnostics(
             .then(|| crate::retarget::mean(&reference.site_rmse)),
         reserve_rms: rms(&joint),
         reserve_max: max(&joint),
+        reserve_joints: joint_reserves(
+            &r.rows,
+            &r.root_rows,
+            &r.residuals,
+            crate::solve::InverseOptions::default().reserve_report,
+        ),
         root_residual_rms: rms(&root),
         residual_force_rms_n: rms(&force),
         residual_force_max_n: max(&force),
@@ -274,5 +316,29 @@ mod tests {
             [[3, 5], [9, 9], [12, 13]]
         );
         assert!(super::frame_ranges(&[]).is_empty());
+    }
+
+    #[test]
+    fn joint_reserves_rank_the_joint_rows_by_rms_and_skip_the_root() {
+        // Synthetic rows: a root row with a large residual, an ankle and a hip.
+        let rows = [
+            "pelvis_ty",
+            "ankle_angle_r",
+            "hip_flexion_r",
+            "knee_angle_r",
+        ]
+        .map(String::from);
+        let root = [true, false, false, false];
+        let residuals = vec![vec![500.0, 3.0, -4.0, 0.2], vec![500.0, -4.0, 0.0, 0.1]];
+        let j = super::joint_reserves(&rows, &root, &residuals, 1.0);
+        // ankle: sqrt((9 + 16) / 2) = 3.536, max 4; hip: sqrt(16 / 2) = 2.828, max 4; the knee
+        // never exceeds 1 N m.
+        assert_eq!(j.len(), 2);
+        assert_eq!(
+            (j[0].joint.as_str(), j[1].joint.as_str()),
+            ("ankle_angle_r", "hip_flexion_r")
+        );
+        assert!((j[0].rms - 12.5f64.sqrt()).abs() < 1e-12 && j[0].max == 4.0);
+        assert!((j[1].rms - 8f64.sqrt()).abs() < 1e-12 && j[1].max == 4.0);
     }
 }

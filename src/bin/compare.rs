@@ -283,8 +283,16 @@ fn benchmark(a: RunArgs) -> Result<()> {
             let grf = w.grf_rmse_bw.map_or(String::new(), |(v, f)| {
                 format!(", reaction vs data RMSE {v:.2} / {f:.2} BW (vertical / fore-aft)")
             });
+            let off = match w.loaded_foot_off_ground {
+                Some((frames, height)) if frames > 0 => format!(
+                    "; on {frames} leg-frames the data loads a foot the angles hold off the \
+                     ground (up to {:.0} mm)",
+                    1e3 * height
+                ),
+                _ => String::new(),
+            };
             eprintln!(
-                "  {:27} walk: COM acceleration >= {a:.2} m/s^2, lowest foot {:.1} mm deep to {:.1} mm high{grf}",
+                "  {:27} walk: COM acceleration >= {a:.2} m/s^2, lowest foot {:.1} mm deep to {:.1} mm high{grf}{off}",
                 "",
                 1e3 * w.penetration_m,
                 1e3 * w.float_m,
@@ -309,6 +317,19 @@ fn benchmark(a: RunArgs) -> Result<()> {
                 "",
                 show(&d.reserve_frame_ranges),
                 d.frames
+            );
+        }
+        if !d.reserve_joints.is_empty() {
+            let worst: Vec<String> = d
+                .reserve_joints
+                .iter()
+                .take(4)
+                .map(|j| format!("{} {:.1} ({:.0})", j.joint, j.rms, j.max))
+                .collect();
+            eprintln!(
+                "  {:27} reserves by joint, RMS (max): {}",
+                "",
+                worst.join(", ")
             );
         }
         if !d.qp_failure_ranges.is_empty() {

@@ -75,7 +75,16 @@ pub struct CarryReport {
     pub grf_rmse_bw: Option<(f64, f64)>,
     /// Largest fore-aft offset of the root from steady progression (m).
     pub fore_aft_offset_m: f64,
+    /// Where the data set loads a leg (vertical reaction over [`LOADED_BW`]) whose foot the
+    /// angles hold above the contact band, so that no force there can follow the data: the
+    /// number of such frames (of either leg) and the foot's largest height over the lowest
+    /// foot point (m). This is the kinematics' disagreement with the data set's kinetics
+    /// (mean angles that land the leading heel late), which no choice of root path removes.
+    pub loaded_foot_off_ground: Option<(usize, f64)>,
 }
+
+/// A leg's vertical reaction (body weights) over which the data set has that foot loaded.
+pub const LOADED_BW: f64 = 0.1;
 
 /// One foot point that may carry force at one frame.
 #[derive(Debug, Clone)]
@@ -111,6 +120,10 @@ pub struct CarryProblem {
     pub response: Vec<Vec<[f64; 2]>>,
     /// World height of the lowest foot point per frame (m).
     pub lowest_foot: Vec<f64>,
+    /// Per frame, each foot's (right, left) lowest point over the frame's lowest (m).
+    pub foot_height: Vec<[f64; 2]>,
+    /// A foot point at most this far over the lowest carries force (m).
+    pub contact_band: f64,
     pub contacts: Vec<Vec<ContactPoint>>,
     /// Per frame and leg (right, left): the data set's (vertical, along-forward) reaction in
     /// body weights.
@@ -267,6 +280,8 @@ pub fn problem(
         demand: Vec::with_capacity(m),
         response: Vec::with_capacity(m),
         lowest_foot: Vec::with_capacity(m),
+        foot_height: Vec::with_capacity(m),
+        contact_band: options.contact_band,
         contacts: Vec::with_capacity(m),
         target: grf_target(bin, m).map(|t| {
             t.iter()
@@ -318,6 +333,13 @@ pub fn problem(
         p.demand.push(demand);
         p.response.push(response);
         p.lowest_foot.push(lowest);
+        p.foot_height.push([0, 1].map(|side| {
+            points
+                .iter()
+                .filter(|x| x.0 == side)
+                .map(|x| x.2[2] - lowest)
+                .fold(f64::INFINITY, f64::min)
+        }));
         p.contacts.push(contacts);
     }
     Ok(p)

@@ -240,9 +240,56 @@ pub(super) fn report(p: &CarryProblem, s: &Solution) -> CarryReport {
     }
     r.residual_force_rms_n = (force2 / m as f64).sqrt();
     r.residual_moment_rms_nm = (moment2 / m as f64).sqrt();
+    r.loaded_foot_off_ground = p.target.as_ref().map(|t| loaded_off_ground(p, t));
     r.grf_rmse_bw = p.target.as_ref().map(|_| {
         let n = 2.0 * m as f64;
         ((grf2 / n).sqrt(), (fore2 / n).sqrt())
     });
     r
+}
+
+/// Frames (of either leg) where the data set loads a foot that lies above the contact band,
+/// and that foot's largest height (m).
+fn loaded_off_ground(p: &CarryProblem, target: &[[[f64; 2]; 2]]) -> (usize, f64) {
+    let mut out = (0, 0.0_f64);
+    for (legs, heights) in target.iter().zip(&p.foot_height) {
+        for (leg, height) in legs.iter().zip(heights) {
+            if leg[0] > super::LOADED_BW && *height > p.contact_band {
+                out = (out.0 + 1, out.1.max(*height));
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::CarryProblem;
+
+    #[test]
+    fn a_loaded_foot_above_the_band_is_counted_with_its_height() {
+        // Synthetic two-frame problem: only the foot heights, the band and the target matter.
+        let p = CarryProblem {
+            label: "synthetic".into(),
+            h: 0.01,
+            weight: 700.0,
+            translational: vec![],
+            up_row: 0,
+            forward_row: 0,
+            demand: vec![],
+            response: vec![],
+            lowest_foot: vec![0.0, 0.0],
+            foot_height: vec![[0.035, 0.0], [0.0, 0.015]],
+            contact_band: 0.02,
+            contacts: vec![],
+            target: None,
+        };
+        // Frame 0: the right foot is 35 mm up and loaded (0.5 BW): counted. Frame 1: the left
+        // foot is loaded but within the band (15 mm), and the right is on the ground.
+        let target = [[[0.5, 0.0], [0.5, 0.0]], [[0.6, 0.0], [0.4, 0.0]]];
+        assert_eq!(super::loaded_off_ground(&p, &target), (1, 0.035));
+        // Unloaded (0.05 BW) the high foot is not counted.
+        let light = [[[0.05, 0.0], [0.95, 0.0]], [[0.6, 0.0], [0.4, 0.0]]];
+        assert_eq!(super::loaded_off_ground(&p, &light), (0, 0.0));
+    }
 }
