@@ -3,7 +3,7 @@
 //! numbers are in tests/data/opensim-4.6/subject01_walk_moco_inverse.csv, written by
 //! `benches/peers/opensim_moco_inverse.py` (its docstring says how: DeGrooteFregly2016 muscles
 //! with implicit tendon dynamics, the IK's own frames as the mesh, the sum of squared
-//! activations minimised, reserves priced as musclebench prices them).
+//! activations minimised, reserves at 1 N m optimal force, the trajectory solve's default price).
 
 mod common;
 use common::opensim::{pearson, read_csv, run_trial};
@@ -13,7 +13,7 @@ use musclebench::benchmark::Solver;
 use musclebench::solve::Pipeline;
 
 #[test]
-#[ignore = "r >= 0.9 is reached for 7 of the 18 muscles (issue #21, docs/method.md)"]
+#[ignore = "r >= 0.9 is reached for 9 of the 18 muscles (issue #21, docs/method.md)"]
 fn elastic_trajectory_follows_moco_inverse_on_subject01() {
     let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/examples/subject01");
     let dir = tempfile::tempdir().unwrap();

@@ -4,7 +4,7 @@ every muscle, written as one CSV that musclebench's conformance test reads.
 
     python3 -m pip install opensim==4.6
     python3 benches/peers/opensim_moco_inverse.py MODEL.osim IK.mot LOADS.xml OUT.csv \
-        [--reserve 0.0316] [--residual 1000] [--cutoff 6] [--mesh 0.0166667] \
+        [--reserve 1] [--residual 1000] [--cutoff 6] [--mesh 0.0166667] \
         [--start 0 --end 2.49999]
 
 What it runs is what a Moco user runs on a trial (Dembia et al. 2020; Moco's
@@ -12,8 +12,8 @@ exampleMocoInverse), made to pose the problem that `musclebench`'s trajectory so
 - the model without its own non-muscle actuators, and a CoordinateActuator on every free
   coordinate (`opensim_so.add_actuators`): residuals on the root joint (optimal force
   --residual, nearly free, since no muscle acts there) and reserves on the others (optimal
-  force --reserve; MocoInverse's cost (F / F_opt)^2 with 0.0316 N m is musclebench's reserve
-  weight, 1e3 per (N m)^2), except on coordinates no muscle spans, whose reserve is as free as
+  force --reserve; MocoInverse's cost (F / F_opt)^2 with 1 N m, exampleMocoInverse's
+  ModOpAddReserves(1.0), is the trajectory solve's reserve price), except on coordinates no muscle spans, whose reserve is as free as
   a residual (`unspanned`);
 - every muscle with a compliant tendon (`ignore_tendon_compliance` false), then replaced by
   DeGrooteFregly2016Muscle (ModOpReplaceMusclesWithDeGrooteFregly2016, which keeps each
@@ -30,7 +30,6 @@ status <status>`, then one row per mesh point: time, `a:NAME` per muscle, and
 `f:reserve_...` / `f:residual_...` per actuator (N m or N), to 6 significant digits.
 """
 import argparse
-import math
 import os
 import sys
 import time
@@ -128,7 +127,7 @@ def main():
     p.add_argument("ik")
     p.add_argument("loads")
     p.add_argument("out")
-    p.add_argument("--reserve", type=float, default=1 / math.sqrt(1000))
+    p.add_argument("--reserve", type=float, default=1.0)
     p.add_argument("--residual", type=float, default=1000.0)
     p.add_argument("--cutoff", type=float, default=6.0)
     p.add_argument("--mesh", type=float, default=1 / 60)

@@ -3,11 +3,13 @@
 //! - a rigid tendon (OpenSim's `ignore_tendon_compliance`, and every MJCF muscle whose
 //!   normalisation gives no positive tendon slack length): Millard's rigid-tendon branch,
 //!   F_iso (a f_L f_V + f_PE + beta v~) cos(phi) at the path's fiber length and speed;
-//! - a tendon that must be slack at some node (the path shorter than the tendon slack length
-//!   plus the shortest fiber, as the locked trunk leaves some abdominal fascicles). There
-//!   Millard's fiber shortens at its maximum speed until OpenSim clamps it at the minimum
-//!   length, a complementarity that a smooth NLP cannot hold; such a muscle is taken to carry
-//!   no force over the whole motion, and the report names it.
+//! - at a node where the tendon must be slack (the path shorter than the tendon slack length
+//!   plus the shortest fiber, as the locked trunk leaves some abdominal fascicles, or
+//!   Gait10dof18musc's gluteus maximus at hip extension): Millard's fiber shortens there until
+//!   OpenSim clamps it at its minimum length, where the equilibrium no longer holds, a
+//!   complementarity that a smooth NLP cannot pose. At such a node the muscle is taken as
+//!   OpenSim's clamp leaves it: the fiber at its minimum length and no tension; at its other
+//!   nodes its fiber keeps its state and equilibrium. The report names these muscles.
 
 use super::problem::Node;
 use crate::muscle::millard::Millard;
@@ -42,16 +44,28 @@ fn rigid_tendon_line(m: &Millard, mtu_length: f64, mtu_speed: f64) -> Line {
     }
 }
 
+/// How a muscle whose tendon must be slack somewhere is posed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Slack {
+    /// OpenSim's clamp at the slack nodes only; the fiber keeps its state elsewhere.
+    AtNodes,
+    /// No force over the whole motion: the fallback where IPOPT cannot converge with the
+    /// clamp's complementarity at a few nodes (MM240-2D's LTpT_R12 fascicles, slack over a
+    /// quarter of the walk's cycle).
+    WholeMotion,
+}
+
 /// Sets each node's `millard_line` for the elastic muscles `ms`, and returns the names of the
-/// muscles taken as slack.
-pub fn set_lines(ms: &[Millard], nodes: &mut [Node]) -> Vec<String> {
+/// muscles whose tendon is slack (their fiber clamped) at some node.
+pub fn set_lines(ms: &[Millard], nodes: &mut [Node], slack_as: Slack) -> Vec<String> {
     let mut slack = Vec::new();
     for (m, mus) in ms.iter().enumerate() {
         let rigid = mus.params.ignore_tendon_compliance;
-        let is_slack = !rigid && nodes.iter().any(|n| must_be_slack(mus, n.mtu_length[m]));
-        if is_slack {
+        let somewhere = !rigid && nodes.iter().any(|n| must_be_slack(mus, n.mtu_length[m]));
+        if somewhere {
             slack.push(mus.name().to_owned());
         }
+        let whole = somewhere && slack_as == Slack::WholeMotion;
         for node in nodes.iter_mut() {
             node.millard_line[m] = if rigid {
                 Some(rigid_tendon_line(
@@ -59,7 +73,7 @@ pub fn set_lines(ms: &[Millard], nodes: &mut [Node]) -> Vec<String> {
                     node.mtu_length[m],
                     node.mtu_velocity[m],
                 ))
-            } else if is_slack {
+            } else if whole || must_be_slack(mus, node.mtu_length[m]) {
                 Some(Line {
                     slope: 0.0,
                     offset: 0.0,
@@ -114,5 +128,32 @@ mod tests {
         let edge = 0.2 + m.min_fiber_length_along_tendon;
         assert!(must_be_slack(&m, edge - 1e-6));
         assert!(!must_be_slack(&m, edge + 1e-6));
+    }
+
+    #[test]
+    fn a_slack_muscle_is_clamped_at_its_slack_nodes_or_force_free_throughout() {
+        let m = Millard::new(MillardParams::new("m", 1000.0, 0.1, 0.2, 0.0)).unwrap();
+        let edge = 0.2 + m.min_fiber_length_along_tendon;
+        // Synthetic three-node motion: slack at the middle node only.
+        let mut nodes: Vec<Node> = [edge + 0.05, edge - 0.01, edge + 0.05]
+            .iter()
+            .map(|&l| Node {
+                mtu_length: vec![l],
+                mtu_velocity: vec![0.0],
+                millard_line: vec![None],
+                ..Node::default()
+            })
+            .collect();
+        let ms = [m];
+        assert_eq!(set_lines(&ms, &mut nodes, Slack::AtNodes), ["m"]);
+        let clamp = Line {
+            slope: 0.0,
+            offset: 0.0,
+            fiber: ms[0].min_fiber_length / 0.1,
+        };
+        let lines: Vec<_> = nodes.iter().map(|n| n.millard_line[0]).collect();
+        assert_eq!(lines, [None, Some(clamp), None]);
+        set_lines(&ms, &mut nodes, Slack::WholeMotion);
+        assert!(nodes.iter().all(|n| n.millard_line[0] == Some(clamp)));
     }
 }

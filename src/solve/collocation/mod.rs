@@ -41,6 +41,14 @@ pub struct TrajectoryOptions {
     /// `max_iter`.
     pub tolerance: f64,
     pub max_iterations: i32,
+    /// Optimal force (N m) of each joint's reserve: a reserve T costs (T / F_opt)^2, as a
+    /// muscle's squared activation does. 1 N m is MocoInverse's `ModOpAddReserves(1.0)` and
+    /// OpenSim SO's reserve convention. The per-frame QP's much dearer reserves (F_opt 0.0316 N m)
+    /// put multipliers of thousands on the balance rows whenever some reserve is unavoidable (a
+    /// carried walk's lumbar row), which swamped the muscles' terms in IPOPT's convergence test:
+    /// MM240-2D's carried Free walk took 480 iterations (195 s) to an acceptable point, against
+    /// 81 (29 s) to an optimal one at 1 N m, with the same reserve RMS as the per-frame QP's.
+    pub reserve_optimal_force: f64,
 }
 
 impl Default for TrajectoryOptions {
@@ -49,6 +57,7 @@ impl Default for TrajectoryOptions {
             hessian: Hessian::Exact,
             tolerance: 1e-3,
             max_iterations: 1000,
+            reserve_optimal_force: 1.0,
         }
     }
 }
@@ -70,11 +79,16 @@ pub struct TrajectoryReport {
     pub seconds_in_evaluations: f64,
     /// Largest constraint violation at the returned point (in each row's units).
     pub max_violation: f64,
-    /// The elastic pipeline starts from the rigid problem's solution: that solve's wall time.
+    /// The elastic pipeline starts from the rigid problem's solution: that solve's wall time
+    /// (and that of a failed clamped attempt, `slack_clamp_failed`).
     pub warm_start_seconds: f64,
-    /// Elastic muscles whose tendon must be slack somewhere in the motion, taken to carry no
-    /// force (see `fixed`).
+    /// Elastic muscles whose tendon must be slack somewhere in the motion: clamped at their
+    /// minimum fiber length with no force at those nodes, or, where `slack_clamp_failed`,
+    /// without force over the whole motion (see `fixed`).
     pub slack_muscles: Vec<String>,
+    /// IPOPT's status on the clamped problem, where it failed and the solve was re-run with
+    /// the slack muscles force-free over the whole motion.
+    pub slack_clamp_failed: Option<String>,
 }
 
 /// The NLP with IPOPT's L-BFGS Hessian instead of the exact one.
@@ -251,11 +265,7 @@ pub fn trajectory<'a>(
     if loads.is_some() && period.is_none() {
         red.hold(&held_dofs(model, &reference.qpos));
     }
-    let mut nodes = nodes(&mut red, reference, count, options)?;
-    let slack_muscles = match (pipeline, elastic) {
-        (Pipeline::Elastic, Some(e)) => fixed::set_lines(&e.0, &mut nodes),
-        _ => Vec::new(),
-    };
+    let nodes = nodes(&mut red, reference, count, options)?;
     let tendon = match (pipeline, elastic) {
         (Pipeline::Elastic, Some(e)) => Tendon::Elastic(&e.0),
         _ => Tendon::Rigid,
@@ -275,7 +285,7 @@ pub fn trajectory<'a>(
     let row_weight: Vec<f64> = (0..red.root_rows.iter().filter(|&&root| !root).count())
         .map(|j| {
             if acted_on(j) {
-                options.row_weight(pipeline, false)
+                settings.reserve_optimal_force.powi(-2)
             } else {
                 0.0
             }
@@ -301,18 +311,36 @@ pub fn trajectory<'a>(
     };
     // The rigid problem, and for the elastic pipeline the start it gives (see `start_from`).
     let mut warm_start_seconds = 0.0;
-    let problem = match tendon {
-        Tendon::Rigid => build(nodes, Tendon::Rigid),
-        elastic => {
+    let (mut slack_muscles, mut slack_clamp_failed) = (Vec::new(), None);
+    let (problem, solution) = match tendon {
+        Tendon::Rigid => {
+            let problem = build(nodes, Tendon::Rigid);
+            let solution = run_ipopt(&problem, settings)?;
+            (problem, solution)
+        }
+        Tendon::Elastic(ms) => {
             let rigid = build(nodes.clone(), Tendon::Rigid);
             let first = run_ipopt(&rigid, settings)?;
             warm_start_seconds = first.seconds;
-            let mut problem = build(nodes, elastic);
-            problem.start_from(&rigid, &first.x);
-            problem
+            let attempt = |slack: fixed::Slack| {
+                let mut nodes = nodes.clone();
+                let names = fixed::set_lines(ms, &mut nodes, slack);
+                let mut problem = build(nodes, Tendon::Elastic(ms));
+                problem.start_from(&rigid, &first.x);
+                run_ipopt(&problem, settings).map(|s| (names, problem, s))
+            };
+            let (names, problem, solution) = attempt(fixed::Slack::AtNodes)?;
+            slack_muscles = names;
+            if solution.status.solved() || slack_muscles.is_empty() {
+                (problem, solution)
+            } else {
+                slack_clamp_failed = Some(solution.status.name().to_owned());
+                warm_start_seconds += solution.seconds;
+                let (_, problem, solution) = attempt(fixed::Slack::WholeMotion)?;
+                (problem, solution)
+            }
         }
     };
-    let solution = run_ipopt(&problem, settings)?;
     let report = TrajectoryReport {
         status: solution.status.name().to_owned(),
         solved: solution.status.solved(),
@@ -328,6 +356,7 @@ pub fn trajectory<'a>(
         max_violation: max_violation(&problem, &solution.x),
         warm_start_seconds,
         slack_muscles,
+        slack_clamp_failed,
     };
     let mut out = InverseResult::empty(pipeline, &red);
     fill(&mut out, &problem, &solution.x, frames, options, &red);

@@ -34,7 +34,7 @@ pub const FIBER_VELOCITY_WEIGHT: f64 = 1e-3;
 pub const RATE_WEIGHT: f64 = 1e-4;
 
 /// One node's data (from `frame::Redundancy::frame_data`).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Node {
     /// Per joint row: what muscles and the reserve must supply (the ground's part taken off).
     pub demand: Vec<f64>,
