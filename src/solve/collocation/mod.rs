@@ -309,38 +309,13 @@ pub fn trajectory<'a>(
             ],
         )
     };
-    // The rigid problem, and for the elastic pipeline the start it gives (see `start_from`).
-    let mut warm_start_seconds = 0.0;
-    let (mut slack_muscles, mut slack_clamp_failed) = (Vec::new(), None);
-    let (problem, solution) = match tendon {
-        Tendon::Rigid => {
-            let problem = build(nodes, Tendon::Rigid);
-            let solution = run_ipopt(&problem, settings)?;
-            (problem, solution)
-        }
-        Tendon::Elastic(ms) => {
-            let rigid = build(nodes.clone(), Tendon::Rigid);
-            let first = run_ipopt(&rigid, settings)?;
-            warm_start_seconds = first.seconds;
-            let attempt = |slack: fixed::Slack| {
-                let mut nodes = nodes.clone();
-                let names = fixed::set_lines(ms, &mut nodes, slack);
-                let mut problem = build(nodes, Tendon::Elastic(ms));
-                problem.start_from(&rigid, &first.x);
-                run_ipopt(&problem, settings).map(|s| (names, problem, s))
-            };
-            let (names, problem, solution) = attempt(fixed::Slack::AtNodes)?;
-            slack_muscles = names;
-            if solution.status.solved() || slack_muscles.is_empty() {
-                (problem, solution)
-            } else {
-                slack_clamp_failed = Some(solution.status.name().to_owned());
-                warm_start_seconds += solution.seconds;
-                let (_, problem, solution) = attempt(fixed::Slack::WholeMotion)?;
-                (problem, solution)
-            }
-        }
-    };
+    let Solved {
+        problem,
+        solution,
+        warm_start_seconds,
+        slack_muscles,
+        slack_clamp_failed,
+    } = solve_nodes(nodes, tendon, &build, settings)?;
     let report = TrajectoryReport {
         status: solution.status.name().to_owned(),
         solved: solution.status.solved(),
@@ -366,6 +341,64 @@ pub fn trajectory<'a>(
     out.trajectory = Some(report);
     out.seconds = started.elapsed().as_secs_f64();
     Ok(out)
+}
+
+/// A posed problem and what IPOPT did with it.
+struct Solved<'a> {
+    problem: Trajectory<'a>,
+    solution: ipopt::Solution,
+    warm_start_seconds: f64,
+    slack_muscles: Vec<String>,
+    slack_clamp_failed: Option<String>,
+}
+
+/// Solves the problem of `nodes`. The elastic pipeline starts from the rigid problem's solution
+/// (see `start_from`), its slack muscles clamped at their slack nodes, and is re-run with them
+/// force-free over the motion where IPOPT fails with the clamps (see `fixed`).
+fn solve_nodes<'a>(
+    nodes: Vec<Node>,
+    tendon: Tendon<'a>,
+    build: &dyn Fn(Vec<Node>, Tendon<'a>) -> Trajectory<'a>,
+    settings: &TrajectoryOptions,
+) -> Result<Solved<'a>, SolveError> {
+    let Tendon::Elastic(ms) = tendon else {
+        let problem = build(nodes, Tendon::Rigid);
+        let solution = run_ipopt(&problem, settings)?;
+        return Ok(Solved {
+            problem,
+            solution,
+            warm_start_seconds: 0.0,
+            slack_muscles: Vec::new(),
+            slack_clamp_failed: None,
+        });
+    };
+    let rigid = build(nodes.clone(), Tendon::Rigid);
+    let first = run_ipopt(&rigid, settings)?;
+    let attempt = |slack: fixed::Slack| {
+        let mut nodes = nodes.clone();
+        let names = fixed::set_lines(ms, &mut nodes, slack);
+        let mut problem = build(nodes, Tendon::Elastic(ms));
+        problem.start_from(&rigid, &first.x);
+        run_ipopt(&problem, settings).map(|s| (names, problem, s))
+    };
+    let (slack_muscles, problem, solution) = attempt(fixed::Slack::AtNodes)?;
+    if solution.status.solved() || slack_muscles.is_empty() {
+        return Ok(Solved {
+            problem,
+            solution,
+            warm_start_seconds: first.seconds,
+            slack_muscles,
+            slack_clamp_failed: None,
+        });
+    }
+    let (_, problem, retry) = attempt(fixed::Slack::WholeMotion)?;
+    Ok(Solved {
+        problem,
+        warm_start_seconds: first.seconds + solution.seconds,
+        slack_clamp_failed: Some(solution.status.name().to_owned()),
+        solution: retry,
+        slack_muscles,
+    })
 }
 
 fn run_ipopt(
