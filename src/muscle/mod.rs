@@ -2,8 +2,11 @@
 //! states advanced):
 //! - [`mujoco`]: MuJoCo's rigid-tendon muscle, mirroring libmujoco (tested against it);
 //! - [`millard`]: OpenSim's Millard2012EquilibriumMuscle with an elastic tendon, pure numerics
-//!   that never touch `sim`, tested against OpenSim 4.6's own numbers.
+//!   that never touch `sim`, tested against OpenSim 4.6's own numbers;
+//! - [`degroote`]: OpenSim's DeGrooteFregly2016Muscle curves and activation dynamics (what
+//!   MocoInverse solves with), an option of the trajectory solve.
 
+pub mod degroote;
 pub mod millard;
 pub mod mujoco;
 pub mod sources;
