@@ -4,13 +4,16 @@
 //! `solve::trajectory` on one core, with IPOPT's iterations, its time against our function
 //! evaluations', and the process's peak memory. Moco's: what
 //! `benches/peers/opensim_moco_inverse.py` measures around MocoInverse.solve(), run by
-//! `$PYTHON` (default python3, which needs `opensim==4.6`). The issue's targets: at least 20x
-//! MocoInverse's speed.
+//! `$PYTHON` (default python3, which needs `opensim==4.6`). Ours is solved twice: with Millard's
+//! muscles (the default) and with MocoInverse's own class (`Curves::DeGrooteFregly2016`), the
+//! same problem as Moco's. The issue's targets: at least 20x MocoInverse's speed.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use musclebench::solve::{self, ElasticMuscles, InverseOptions, Pipeline, TrajectoryOptions};
+use musclebench::solve::{
+    self, Curves, ElasticMuscles, InverseOptions, Pipeline, TrajectoryOptions,
+};
 use musclebench::{models, sim::Model};
 
 fn shared(rel: &str) -> PathBuf {
@@ -65,35 +68,46 @@ fn main() {
     let (reference, measured) =
         musclebench::benchmark::recorded_trial(&model, &ik, &loads).unwrap();
     let muscles = ElasticMuscles::of(&model).unwrap();
-    let before = peak_kb();
-    let r = solve::trajectory(
-        &reference,
-        Pipeline::Elastic,
-        Some(&muscles),
-        &InverseOptions::default(),
-        Some(&measured),
-        None,
-        &TrajectoryOptions::default(),
-    )
-    .unwrap();
-    let t = r.trajectory.as_ref().unwrap();
-    let ours = t.seconds + t.warm_start_seconds;
-    println!(
-        "ours: {} ({} iterations, {} variables), {ours:.1} s in IPOPT (rigid start included), \
-         {:.2} s of the elastic solve in our evaluations; peak memory {} MB (before the solve {} MB)",
-        t.status,
-        t.iterations,
-        t.variables,
-        t.seconds_in_evaluations,
-        peak_kb().unwrap_or(0) / 1024,
-        before.unwrap_or(0) / 1024,
-    );
+    let mut times = Vec::new();
+    for curves in [Curves::Millard2012, Curves::DeGrooteFregly2016] {
+        let before = peak_kb();
+        let r = solve::trajectory(
+            &reference,
+            Pipeline::Elastic,
+            Some(&muscles),
+            &InverseOptions::default(),
+            Some(&measured),
+            None,
+            &TrajectoryOptions {
+                curves,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let t = r.trajectory.as_ref().unwrap();
+        let ours = t.seconds + t.warm_start_seconds;
+        println!(
+            "ours, {}: {} ({} iterations, {} variables), {ours:.1} s in IPOPT (rigid start \
+             included), {:.2} s of the elastic solve in our evaluations; peak memory {} MB \
+             (before the solve {} MB)",
+            curves.name(),
+            t.status,
+            t.iterations,
+            t.variables,
+            t.seconds_in_evaluations,
+            peak_kb().unwrap_or(0) / 1024,
+            before.unwrap_or(0) / 1024,
+        );
+        times.push((curves, ours));
+    }
     let work = tempfile::tempdir().unwrap();
     match moco(&osim, &ik, &loads, work.path()) {
-        Some(s) => println!(
-            "MocoInverse (OpenSim 4.6): {s:.1} s: ours is {:.1}x faster",
-            s / ours
-        ),
+        Some(s) => {
+            println!("MocoInverse (OpenSim 4.6): {s:.1} s");
+            for (curves, ours) in times {
+                println!("  ours, {}: {:.1}x faster", curves.name(), s / ours);
+            }
+        }
         None => println!("MocoInverse not run"),
     }
 }

@@ -10,7 +10,7 @@ use common::opensim::{pearson, read_csv, run_trial};
 use common::{opensim_reference, shared_data};
 
 use musclebench::benchmark::Solver;
-use musclebench::solve::Pipeline;
+use musclebench::solve::{Curves, Pipeline};
 
 /// Runs the data set on `osim` with the opensim-so pipeline (per frame): its activation and
 /// force tables.
@@ -22,7 +22,14 @@ fn run_so(
     std::collections::BTreeMap<String, Vec<f64>>,
     std::collections::BTreeMap<String, Vec<f64>>,
 ) {
-    run_trial(dir, dataset, osim, Pipeline::OpenSimSo, Solver::Frame)
+    run_trial(
+        dir,
+        dataset,
+        osim,
+        Pipeline::OpenSimSo,
+        Solver::Frame,
+        Curves::Millard2012,
+    )
 }
 
 /// Every muscle within `rmse` of OpenSim, r >= `r_min` for every muscle OpenSim activates above

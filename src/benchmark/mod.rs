@@ -276,9 +276,7 @@ pub fn run(
                 (Motion::Walk(w), Job::Policy(i)) => {
                     roll_out_policy(&walks[w].1, &options.policies[i].1, e)
                 }
-                (Motion::Trial(t), Job::Solve(p)) => {
-                    recorded::solve(&trials[t], p, e, options.mode, options.solver)
-                }
+                (Motion::Trial(t), Job::Solve(p)) => recorded::solve(&trials[t], p, e, options),
                 (Motion::Trial(_), Job::Policy(_)) => unreachable!("no policies on trials"),
             };
             progress(Progress::Done(&format!(
@@ -307,6 +305,7 @@ pub fn run(
         "dataset": options.dataset,
         "mode": options.mode.name(),
         "solver": options.solver.name(),
+        "curves": options.curves.name(),
         "ground": options.ground.name(),
         "pipelines": pipelines.iter().map(|p| p.name()).collect::<Vec<_>>(),
         "trials": inputs.user.as_ref().map(|u| {
@@ -362,7 +361,10 @@ fn solve_walk(
     if run.solver.whole_motion(run.mode, pipeline) {
         // A walk repeats its cycle: one cycle is solved, periodic.
         let period = Some(reference.cycle_frames);
-        let settings = solve::TrajectoryOptions::default();
+        let settings = solve::TrajectoryOptions {
+            curves: run.curves,
+            ..Default::default()
+        };
         return Ok(solve::trajectory(
             reference,
             pipeline,

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use crate::mirl::PolicySpec;
-use crate::solve::Pipeline;
+use crate::solve::{Curves, Pipeline};
 
 /// How the activations are found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -99,6 +99,8 @@ pub struct Options {
     pub mode: Mode,
     /// How `inverse` mode solves the rigid and elastic pipelines.
     pub solver: Solver,
+    /// The elastic muscles' class in the trajectory solve (`solve::Curves`).
+    pub curves: Curves,
     /// What carries a walk's feet.
     pub ground: Ground,
     /// Source model the data set's walk is posed on.
@@ -121,6 +123,7 @@ impl Default for Options {
             pipelines: None,
             mode: Mode::Inverse,
             solver: Solver::Frame,
+            curves: Curves::Millard2012,
             ground: Ground::Carried,
             source: "mm240-3d".into(),
             cycles: 3,

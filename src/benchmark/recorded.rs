@@ -157,17 +157,21 @@ fn keep_span(r: &mut Reference, (from, to): (f64, f64)) {
     r.stride_time = r.qpos.len() as f64 / r.fps;
 }
 
-/// Solves one trial on its model with `pipeline`, in `mode`, with the trial's loads.
+/// Solves one trial on its model with `pipeline`, in the run's mode and solver, with the
+/// trial's loads.
 pub(super) fn solve(
     run: &TrialRun,
     pipeline: Pipeline,
     elastic: Option<&ElasticMuscles>,
-    mode: Mode,
-    solver: super::Solver,
+    run_options: &super::Options,
 ) -> Result<InverseResult, BenchmarkError> {
+    let (mode, solver) = (run_options.mode, run_options.solver);
     let options = InverseOptions::default();
     if solver.whole_motion(mode, pipeline) {
-        let settings = solve::TrajectoryOptions::default();
+        let settings = solve::TrajectoryOptions {
+            curves: run_options.curves,
+            ..Default::default()
+        };
         let loads = Some(&run.loads);
         return Ok(solve::trajectory(
             &run.reference,

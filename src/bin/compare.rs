@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 use musclebench::benchmark::{self, Ground, Mode, Options, Progress, Solver};
 use musclebench::mirl::{ActionScale, PolicySpec};
-use musclebench::solve::Pipeline;
+use musclebench::solve::{Curves, Pipeline};
 use musclebench::{cli, score};
 
 /// Run the benchmark: retarget the data set's motion onto the models, solve for muscle
@@ -49,6 +49,12 @@ struct RunArgs {
     /// whole motion at once, direct collocation on IPOPT; docs/method.md says where it stands).
     #[arg(long, default_value = "frame")]
     solver: String,
+    /// The elastic muscles' class in the trajectory solve: millard2012 (OpenSim's
+    /// Millard2012EquilibriumMuscle, the study's elastic tendon) or degroote-fregly2016
+    /// (OpenSim's DeGrooteFregly2016Muscle, MocoInverse's: its curves and activation dynamics,
+    /// for a comparison with Moco curve for curve).
+    #[arg(long, default_value = "millard2012")]
+    curves: String,
     /// Output folder; refused if it exists unless --force. Default: results/DATASET, or the
     /// first free results/DATASET-N.
     #[arg(long)]
@@ -171,6 +177,18 @@ fn benchmark(a: RunArgs) -> Result<()> {
             a.solver
         )
     })?;
+    let curves = Curves::parse(&a.curves).with_context(|| {
+        format!(
+            "--curves: unknown muscle class `{}` (millard2012, degroote-fregly2016)",
+            a.curves
+        )
+    })?;
+    if curves != Curves::Millard2012 && solver != Solver::Trajectory {
+        bail!(
+            "--curves {}: only the trajectory solve has this muscle class; add --solver trajectory",
+            a.curves
+        );
+    }
     let pipelines = a
         .pipelines
         .iter()
@@ -210,6 +228,7 @@ fn benchmark(a: RunArgs) -> Result<()> {
         pipelines,
         mode,
         solver,
+        curves,
         ground,
         cycles: a.cycles,
         bins: a.bins.clone(),

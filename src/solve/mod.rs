@@ -39,7 +39,7 @@ pub mod qp;
 mod rows;
 pub mod track;
 
-pub use collocation::{Hessian, TrajectoryOptions, TrajectoryReport, trajectory};
+pub use collocation::{Curves, Hessian, TrajectoryOptions, TrajectoryReport, trajectory};
 pub use inverse::{inverse, inverse_carried, inverse_qps, inverse_with_loads};
 pub use loads::MeasuredLoads;
 pub use problem::{ElasticMuscles, InverseOptions, InverseResult, Pipeline};

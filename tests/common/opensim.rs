@@ -1,7 +1,7 @@
 //! Running a recorded trial as `compare --dataset` does, and reading OpenSim's tables.
 
 use musclebench::benchmark::{self, Options, Solver};
-use musclebench::solve::Pipeline;
+use musclebench::solve::{Curves, Pipeline};
 
 /// Columns of a CSV with a header line (after `#` comments), by name.
 pub fn read_csv(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f64>> {
@@ -45,14 +45,15 @@ pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
     cov / (va * vb).sqrt()
 }
 
-/// Runs the data set `dataset` on `osim` with one pipeline and solver; the activation and
-/// force tables (OpenSim's StaticOptimization layouts) of its one trial.
+/// Runs the data set `dataset` on `osim` with one pipeline, solver and muscle class; the
+/// activation and force tables (OpenSim's StaticOptimization layouts) of its one trial.
 pub fn run_trial(
     dir: &std::path::Path,
     dataset: &std::path::Path,
     osim: &std::path::Path,
     pipeline: Pipeline,
     solver: Solver,
+    curves: Curves,
 ) -> (
     std::collections::BTreeMap<String, Vec<f64>>,
     std::collections::BTreeMap<String, Vec<f64>>,
@@ -63,6 +64,7 @@ pub fn run_trial(
         models: vec![osim.display().to_string()],
         pipelines: Some(vec![pipeline]),
         solver,
+        curves,
         out: out.clone(),
         ..Options::default()
     };

@@ -1,6 +1,7 @@
 //! The collocation's muscle functions with their first and second derivatives: smoothed
 //! activation dynamics, and the Millard 2012 equilibrium in fiber-length form (the fiber length
-//! a state, its velocity a control), through `muscle::millard`'s own curves.
+//! a state, its velocity a control), through `muscle::millard`'s own curves (or, as an option,
+//! DeGrooteFregly2016's: `curves`).
 //!
 //! Activation (De Groote et al. 2016's linear form of first-order dynamics, with the
 //! activation-dependent time constants of OpenSim's Millard muscle and MuJoCo's): the rate
@@ -13,6 +14,7 @@
 //! Fiso: f_T((l_mt - l_m cos phi) / l_ts) - (a f_L(l~) f_V(v~) + f_PE(l~) + beta v~) cos phi = 0,
 //! with l_m = l~ l_opt, l_m cos phi = sqrt(l_m^2 - h^2), h = l_opt sin(phi_opt).
 
+use super::curves::Curves;
 use crate::muscle::millard::Millard;
 
 /// A scalar function of up to three variables, its gradient and its Hessian (symmetric).
@@ -49,14 +51,9 @@ pub struct Elastic {
     pub tendon: Second<3>,
 }
 
-/// Value, slope and curvature of a curve at x.
-fn curve(c: &crate::muscle::millard::bezier::Curve, x: f64) -> (f64, f64, f64) {
-    c.value_slope_curvature(x)
-}
-
 /// Both functions at MTU length `mtu_length` (m), normalised fiber length `l` and normalised
-/// fiber velocity `v` (per l_opt v_max), activation `a`.
-pub fn elastic(m: &Millard, mtu_length: f64, a: f64, l: f64, v: f64) -> Elastic {
+/// fiber velocity `v` (per l_opt v_max), activation `a`, with the muscle class `curves`.
+pub fn elastic(m: &Millard, curves: Curves, mtu_length: f64, a: f64, l: f64, v: f64) -> Elastic {
     let p = &m.params;
     let lopt = p.optimal_fiber_length;
     let h = m.pennation.height;
@@ -71,15 +68,14 @@ pub fn elastic(m: &Millard, mtu_length: f64, a: f64, l: f64, v: f64) -> Elastic 
     // Tendon: l~_t = (l_mt - s) / l_ts.
     let lts = p.tendon_slack_length;
     let lt = (mtu_length - s) / lts;
-    let (ft, ft1, ft2) = curve(&m.curves.tendon_force_length, lt);
+    let at = curves.at(m, lt, l, v);
+    let (ft, ft1, ft2) = at.tendon;
     let (lt_l, lt_ll) = (-s_l / lts, -s_ll / lts);
     let t_l = ft1 * lt_l;
     let t_ll = ft2 * lt_l * lt_l + ft1 * lt_ll;
     // Fiber: P = a f_L f_V + f_PE + beta v.
-    let (fal, fal1, fal2) = curve(&m.curves.active_force_length, l);
-    let (fv, fv1, fv2) = curve(&m.curves.force_velocity, v);
-    let (fpe, fpe1, fpe2) = curve(&m.curves.fiber_force_length, l);
-    let beta = if m.damped { p.fiber_damping } else { 0.0 };
+    let ((fal, fal1, fal2), (fv, fv1, fv2)) = (at.active, at.velocity);
+    let ((fpe, fpe1, fpe2), beta) = (at.passive, at.damping);
     let pv = a * fal * fv + fpe + beta * v;
     let (p_a, p_l, p_v) = (fal * fv, a * fal1 * fv + fpe1, a * fal * fv1 + beta);
     let (p_al, p_av) = (fal1 * fv, fal * fv1);
@@ -179,16 +175,18 @@ mod tests {
             (0.34, 0.7, 0.8, -0.3),
             (0.37, 0.05, 1.2, 0.5),
         ] {
-            check(
-                |x| elastic(&m, lmt, x[0], x[1], x[2]).equilibrium,
-                [a, l, v],
-                1e-4,
-            );
-            check(
-                |x| elastic(&m, lmt, x[0], x[1], x[2]).tendon,
-                [a, l, v],
-                1e-4,
-            );
+            for c in [Curves::Millard2012, Curves::DeGrooteFregly2016] {
+                check(
+                    |x| elastic(&m, c, lmt, x[0], x[1], x[2]).equilibrium,
+                    [a, l, v],
+                    1e-4,
+                );
+                check(
+                    |x| elastic(&m, c, lmt, x[0], x[1], x[2]).tendon,
+                    [a, l, v],
+                    1e-4,
+                );
+            }
         }
     }
 }

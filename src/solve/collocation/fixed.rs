@@ -11,6 +11,7 @@
 //!   OpenSim's clamp leaves it: the fiber at its minimum length and no tension; at its other
 //!   nodes its fiber keeps its state and equilibrium. The report names these muscles.
 
+use super::curves::Curves;
 use super::problem::Node;
 use crate::muscle::millard::Millard;
 
@@ -23,9 +24,9 @@ pub struct Line {
 }
 
 /// Whether muscle `m`'s tendon is necessarily slack at an MTU length: even the shortest fiber
-/// leaves the tendon shorter than its slack length.
-fn must_be_slack(m: &Millard, mtu_length: f64) -> bool {
-    mtu_length < m.params.tendon_slack_length + m.min_fiber_length_along_tendon
+/// (of the muscle class `curves`) leaves the tendon shorter than its slack length.
+fn must_be_slack(m: &Millard, curves: Curves, mtu_length: f64) -> bool {
+    mtu_length < m.params.tendon_slack_length + curves.min_fiber_length_along_tendon(m)
 }
 
 /// Millard's rigid-tendon tension as a line in activation, at a path length and speed.
@@ -55,13 +56,20 @@ pub enum Slack {
     WholeMotion,
 }
 
-/// Sets each node's `millard_line` for the elastic muscles `ms`, and returns the names of the
-/// muscles whose tendon is slack (their fiber clamped) at some node.
-pub fn set_lines(ms: &[Millard], nodes: &mut [Node], slack_as: Slack) -> Vec<String> {
+/// Sets each node's `millard_line` for the elastic muscles `ms` of class `curves`, and returns
+/// the names of the muscles whose tendon is slack (their fiber clamped) at some node. A
+/// rigid-tendon muscle keeps Millard's rigid-tendon line whatever the class.
+pub fn set_lines(
+    ms: &[Millard],
+    curves: Curves,
+    nodes: &mut [Node],
+    slack_as: Slack,
+) -> Vec<String> {
     let mut slack = Vec::new();
     for (m, mus) in ms.iter().enumerate() {
         let rigid = mus.params.ignore_tendon_compliance;
-        let somewhere = !rigid && nodes.iter().any(|n| must_be_slack(mus, n.mtu_length[m]));
+        let slack_at = |n: &Node| must_be_slack(mus, curves, n.mtu_length[m]);
+        let somewhere = !rigid && nodes.iter().any(slack_at);
         if somewhere {
             slack.push(mus.name().to_owned());
         }
@@ -73,11 +81,11 @@ pub fn set_lines(ms: &[Millard], nodes: &mut [Node], slack_as: Slack) -> Vec<Str
                     node.mtu_length[m],
                     node.mtu_velocity[m],
                 ))
-            } else if whole || must_be_slack(mus, node.mtu_length[m]) {
+            } else if whole || slack_at(node) {
                 Some(Line {
                     slope: 0.0,
                     offset: 0.0,
-                    fiber: mus.min_fiber_length / mus.params.optimal_fiber_length,
+                    fiber: curves.min_fiber_length(mus) / mus.params.optimal_fiber_length,
                 })
             } else {
                 None
@@ -126,8 +134,11 @@ mod tests {
     fn slack_only_where_the_shortest_fiber_leaves_the_tendon_slack() {
         let m = Millard::new(MillardParams::new("m", 1000.0, 0.1, 0.2, 0.0)).unwrap();
         let edge = 0.2 + m.min_fiber_length_along_tendon;
-        assert!(must_be_slack(&m, edge - 1e-6));
-        assert!(!must_be_slack(&m, edge + 1e-6));
+        assert!(must_be_slack(&m, Curves::Millard2012, edge - 1e-6));
+        assert!(!must_be_slack(&m, Curves::Millard2012, edge + 1e-6));
+        // DeGrooteFregly2016's shortest fiber, 0.2 l_opt, unpennated.
+        assert!(must_be_slack(&m, Curves::DeGrooteFregly2016, 0.22 - 1e-6));
+        assert!(!must_be_slack(&m, Curves::DeGrooteFregly2016, 0.22 + 1e-6));
     }
 
     #[test]
@@ -145,7 +156,10 @@ mod tests {
             })
             .collect();
         let ms = [m];
-        assert_eq!(set_lines(&ms, &mut nodes, Slack::AtNodes), ["m"]);
+        assert_eq!(
+            set_lines(&ms, Curves::Millard2012, &mut nodes, Slack::AtNodes),
+            ["m"]
+        );
         let clamp = Line {
             slope: 0.0,
             offset: 0.0,
@@ -153,7 +167,7 @@ mod tests {
         };
         let lines: Vec<_> = nodes.iter().map(|n| n.millard_line[0]).collect();
         assert_eq!(lines, [None, Some(clamp), None]);
-        set_lines(&ms, &mut nodes, Slack::WholeMotion);
+        set_lines(&ms, Curves::Millard2012, &mut nodes, Slack::WholeMotion);
         assert!(nodes.iter().all(|n| n.millard_line[0] == Some(clamp)));
     }
 }

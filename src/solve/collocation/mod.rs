@@ -4,11 +4,13 @@
 //! A periodic reference (a walk) is solved over one cycle with the last interval closing onto
 //! the first, and the cycle repeated; a recorded trial over all of its frames.
 
+mod curves;
 mod dynamics;
 mod fixed;
 mod nlp;
 mod problem;
 
+pub use curves::Curves;
 pub use dynamics::rate_bounds;
 pub use problem::{Node, Tendon, Trajectory};
 
@@ -49,6 +51,9 @@ pub struct TrajectoryOptions {
     /// MM240-2D's carried Free walk took 480 iterations (195 s) to an acceptable point, against
     /// 81 (29 s) to an optimal one at 1 N m, with the same reserve RMS as the per-frame QP's.
     pub reserve_optimal_force: f64,
+    /// The muscle class (curves and activation dynamics) the solve poses the muscles with:
+    /// Millard2012 (the default, `muscle::millard`'s) or DeGrooteFregly2016 (MocoInverse's).
+    pub curves: Curves,
 }
 
 impl Default for TrajectoryOptions {
@@ -58,6 +63,7 @@ impl Default for TrajectoryOptions {
             tolerance: 1e-3,
             max_iterations: 1000,
             reserve_optimal_force: 1.0,
+            curves: Curves::Millard2012,
         }
     }
 }
@@ -299,6 +305,7 @@ pub fn trajectory<'a>(
             red.dt,
             periodic,
             tendon,
+            settings.curves,
             red.tau.clone(),
             activation_bounds.clone(),
             row_weight.clone(),
@@ -376,7 +383,7 @@ fn solve_nodes<'a>(
     let first = run_ipopt(&rigid, settings)?;
     let attempt = |slack: fixed::Slack| {
         let mut nodes = nodes.clone();
-        let names = fixed::set_lines(ms, &mut nodes, slack);
+        let names = fixed::set_lines(ms, settings.curves, &mut nodes, slack);
         let mut problem = build(nodes, Tendon::Elastic(ms));
         problem.start_from(&rigid, &first.x);
         run_ipopt(&problem, settings).map(|s| (names, problem, s))
@@ -449,7 +456,11 @@ fn fill(
         out.activations.push(x[lay.a..lay.a + nm].to_vec());
         out.excitations.push(
             (0..nm)
-                .map(|m| excitation_from_rate(x[lay.a + m], x[lay.u + m], problem.tau[m]))
+                .map(|m| {
+                    let a_min = problem.activation_bounds[m].0;
+                    let (a, rate) = (x[lay.a + m], x[lay.u + m]);
+                    problem.curves.excitation(a, rate, problem.tau[m], a_min)
+                })
                 .collect(),
         );
         let (mut reserves, mut roots) = (

@@ -5,8 +5,9 @@
 //! Rows: per interval the activation (and fiber) defects; per node the equilibria (elastic),
 //! the rate's upper and lower bounds, the joint rows and the root's rows.
 
+use super::curves::Curves;
 use super::dynamics::Elastic;
-use super::problem::{FIBER_VELOCITY_WEIGHT, RATE_WEIGHT, Tendon, Trajectory};
+use super::problem::{FIBER_VELOCITY_WEIGHT, Tendon, Trajectory};
 use crate::solve::ipopt::Nlp;
 
 impl Trajectory<'_> {
@@ -186,14 +187,18 @@ impl Trajectory<'_> {
             for m in 0..nm {
                 // Block over (a, da/dt, l, v): the defects are linear.
                 let mut b = [[0.0; 4]; 4];
-                b[0][0] = 2.0 * obj;
-                b[1][1] = 2.0 * obj * RATE_WEIGHT;
+                let effort = self.effort(x, k, m).2;
+                b[0][0] = obj * effort[0][0];
+                b[1][1] = obj * effort[1][1];
                 for (which, bound) in self.rate_bounds(x, k, m).iter().enumerate() {
                     b[0][0] -= lambda[self.rate_row(k, m, which)] * bound.2;
                 }
                 let (ia, iu, il, iv) = (lay.a + m, lay.u + m, lay.l + m, lay.v + m);
                 emit(ia, ia, b[0][0]);
                 emit(iu, iu, b[1][1]);
+                if self.curves == Curves::DeGrooteFregly2016 {
+                    emit(iu, ia, obj * effort[1][0]);
+                }
                 if let Some(e) = el.get(m) {
                     b[3][3] += 2.0 * obj * FIBER_VELOCITY_WEIGHT;
                     let mu = lambda[self.node_base(k) + m];

@@ -20,11 +20,16 @@
 //! Cost per node: sum a^2 (the KU Leuven solver's, and the per-frame QP's), the QP's reserve and
 //! contact weights, and small squares of the controls: (10 ms da/dt)^2 and 1e-3 v~^2. Those
 //! remove trapezoidal collocation's null mode, a node-to-node zigzag of a control that the
-//! defects do not see. Rigid is the same problem without the fiber states, so the two
+//! defects do not see. With DeGrooteFregly2016 muscles the activation terms are MocoInverse's
+//! instead: a^2 + e^2, the excitation e a function of (a, da/dt) through that class's
+//! activation dynamics, and on a reference that does not repeat the first node's excitation
+//! equals its activation (Moco's `MocoInitialActivationGoal`: da/dt = 0 there). Rigid is the same problem without the fiber states, so the two
 //! pipelines differ in the tendon only.
 
-use super::dynamics::{Elastic, Second, elastic, rate_bounds};
-use super::fixed::{Line, MAX_NORM_FIBER, rigid_fiber_length};
+use super::curves::Curves;
+use super::dynamics::{Elastic, Second, elastic};
+use super::fixed::Line;
+use crate::muscle::degroote;
 use crate::muscle::millard::Millard;
 
 /// Weight of the normalised fiber velocity's square, against an excitation's square.
@@ -76,6 +81,8 @@ pub struct Trajectory<'a> {
     pub h: f64,
     pub periodic: bool,
     pub tendon: Tendon<'a>,
+    /// The elastic muscles' class: curves, fiber range and activation dynamics.
+    pub curves: Curves,
     /// (tau_act, tau_deact) per muscle.
     pub tau: Vec<[f64; 2]>,
     /// Activation bounds per muscle (the lower one also the least excitation).
@@ -111,6 +118,7 @@ impl<'a> Trajectory<'a> {
         h: f64,
         periodic: bool,
         tendon: Tendon<'a>,
+        curves: Curves,
         tau: Vec<[f64; 2]>,
         activation_bounds: Vec<(f64, f64)>,
         row_weight: Vec<f64>,
@@ -126,6 +134,7 @@ impl<'a> Trajectory<'a> {
             h,
             periodic,
             tendon,
+            curves,
             tau,
             activation_bounds,
             row_weight,
@@ -223,6 +232,7 @@ impl<'a> Trajectory<'a> {
         }
         elastic(
             &ms[m],
+            self.curves,
             self.nodes[k].mtu_length[m],
             x[lay.a + m],
             x[lay.l + m],
@@ -244,7 +254,7 @@ impl<'a> Trajectory<'a> {
                 for (m, mus) in ms.iter().enumerate() {
                     x[lay.l + m] = match self.nodes[k].millard_line[m] {
                         Some(line) => line.fiber,
-                        None => rigid_fiber_length(mus, self.nodes[k].mtu_length[m]),
+                        None => self.fiber_at_slack(mus, self.nodes[k].mtu_length[m]),
                     };
                 }
             }
@@ -313,14 +323,8 @@ impl<'a> Trajectory<'a> {
                 }
                 let p = &mus.params;
                 let force = (tension[m] / p.max_isometric_force).max(0.0);
-                let tendon = mus.curves.tendon_force_length_inverse.value(force).max(1.0);
-                let along = (node.mtu_length[m] - p.tendon_slack_length * tendon)
-                    .max(mus.min_fiber_length_along_tendon);
-                let h = mus.pennation.height;
-                x[to.l + m] = ((along * along + h * h).sqrt() / p.optimal_fiber_length).clamp(
-                    mus.min_fiber_length / p.optimal_fiber_length,
-                    MAX_NORM_FIBER,
-                );
+                let tendon = self.curves.tendon_length_at(mus, force);
+                x[to.l + m] = self.fiber_for_tendon(mus, node.mtu_length[m], tendon);
             }
             let nc = 3 * node.contacts;
             x[to.c..to.c + nc].copy_from_slice(&x_rigid[from.c..from.c + nc]);
@@ -352,6 +356,7 @@ impl<'a> Trajectory<'a> {
                 // equilibrium is affine in a).
                 let at = elastic(
                     mus,
+                    self.curves,
                     self.nodes[k].mtu_length[m],
                     0.0,
                     x[lay.l + m],
@@ -408,11 +413,14 @@ impl<'a> Trajectory<'a> {
             for m in 0..self.muscles {
                 let (a0, a1) = self.activation_bounds[m];
                 (lo[lay.a + m], hi[lay.a + m]) = (a0, a1);
+                if k == 0 && !self.periodic && self.curves == Curves::DeGrooteFregly2016 {
+                    (lo[lay.u + m], hi[lay.u + m]) = (0.0, 0.0);
+                }
             }
             if let Tendon::Elastic(ms) = self.tendon {
                 for (m, mus) in ms.iter().enumerate() {
-                    let lopt = mus.params.optimal_fiber_length;
-                    (lo[lay.l + m], hi[lay.l + m]) = (mus.min_fiber_length / lopt, MAX_NORM_FIBER);
+                    (lo[lay.l + m], hi[lay.l + m]) =
+                        self.curves.fiber_bounds(mus, node.mtu_length[m]);
                     (lo[lay.v + m], hi[lay.v + m]) = (-1.0, 1.0);
                 }
             }
@@ -420,19 +428,40 @@ impl<'a> Trajectory<'a> {
         (lo, hi)
     }
 
+    /// Muscle `m`'s activation cost at node `k` as a function of (a, da/dt): value, gradient
+    /// and Hessian (see the module doc).
+    pub(super) fn effort(&self, x: &[f64], k: usize, m: usize) -> (f64, [f64; 2], [[f64; 2]; 2]) {
+        let lay = self.layout(k);
+        let (a, u) = (x[lay.a + m], x[lay.u + m]);
+        match self.curves {
+            Curves::Millard2012 => (
+                a * a + RATE_WEIGHT * u * u,
+                [2.0 * a, 2.0 * RATE_WEIGHT * u],
+                [[2.0, 0.0], [0.0, 2.0 * RATE_WEIGHT]],
+            ),
+            Curves::DeGrooteFregly2016 => {
+                let lo = self.activation_bounds[m].0;
+                let (e, g, h) = degroote::excitation_of_rate(a, u, self.tau[m], lo);
+                let cross = 2.0 * (g[0] * g[1] + e * h[0][1]);
+                (
+                    a * a + e * e,
+                    [2.0 * (a + e * g[0]), 2.0 * e * g[1]],
+                    [
+                        [2.0 * (1.0 + g[0] * g[0] + e * h[0][0]), cross],
+                        [cross, 2.0 * (g[1] * g[1] + e * h[1][1])],
+                    ],
+                )
+            }
+        }
+    }
+
     pub(super) fn objective(&self, x: &[f64]) -> f64 {
         let mut f = 0.0;
         for (k, node) in self.nodes.iter().enumerate() {
             let lay = self.layout(k);
-            f += x[lay.a..lay.a + self.muscles]
-                .iter()
-                .map(|a| a * a)
+            f += (0..self.muscles)
+                .map(|m| self.effort(x, k, m).0)
                 .sum::<f64>();
-            f += RATE_WEIGHT
-                * x[lay.u..lay.u + self.muscles]
-                    .iter()
-                    .map(|r| r * r)
-                    .sum::<f64>();
             if self.elastic() {
                 f += FIBER_VELOCITY_WEIGHT
                     * x[lay.v..lay.v + self.muscles]
@@ -459,8 +488,7 @@ impl<'a> Trajectory<'a> {
         for (k, node) in self.nodes.iter().enumerate() {
             let lay = self.layout(k);
             for m in 0..self.muscles {
-                g[lay.a + m] = 2.0 * x[lay.a + m];
-                g[lay.u + m] = 2.0 * RATE_WEIGHT * x[lay.u + m];
+                [g[lay.a + m], g[lay.u + m]] = self.effort(x, k, m).1;
                 if self.elastic() {
                     g[lay.v + m] = 2.0 * FIBER_VELOCITY_WEIGHT * x[lay.v + m];
                 }
@@ -491,6 +519,23 @@ impl<'a> Trajectory<'a> {
     /// The rate's bounds at node `k`, muscle `m`, as functions of the activation.
     pub(super) fn rate_bounds(&self, x: &[f64], k: usize, m: usize) -> [(f64, f64, f64); 2] {
         let a = x[self.layout(k).a + m];
-        rate_bounds(a, self.tau[m], self.activation_bounds[m].0)
+        self.curves
+            .rate_bounds(a, self.tau[m], self.activation_bounds[m].0)
+    }
+
+    /// The normalised fiber length that leaves the tendon at normalised length `tendon`,
+    /// within the fiber's bounds at that MTU length.
+    fn fiber_for_tendon(&self, m: &Millard, mtu_length: f64, tendon: f64) -> f64 {
+        let p = &m.params;
+        let along = (mtu_length - p.tendon_slack_length * tendon)
+            .max(self.curves.min_fiber_length_along_tendon(m));
+        let h = m.pennation.height;
+        let (lo, hi) = self.curves.fiber_bounds(m, mtu_length);
+        ((along * along + h * h).sqrt() / p.optimal_fiber_length).clamp(lo, hi)
+    }
+
+    /// The normalised fiber length with the tendon at its slack length.
+    pub(super) fn fiber_at_slack(&self, m: &Millard, mtu_length: f64) -> f64 {
+        self.fiber_for_tendon(m, mtu_length, 1.0)
     }
 }
