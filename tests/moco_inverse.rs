@@ -88,15 +88,7 @@ fn degroote_trajectory_follows_moco_inverse_where_muscles_are_active() {
 fn an_unknown_muscle_class_and_one_the_frame_solve_lacks_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("never-written");
-    let run = |args: &[&str]| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_compare"))
-            .args(args)
-            .args(["--out", out.to_str().unwrap()])
-            .output()
-            .unwrap();
-        assert!(!o.status.success());
-        String::from_utf8_lossy(&o.stderr).into_owned()
-    };
+    let run = |args: &[&str]| common::compare_refuses(args, &out);
     let e = run(&["--curves", "thelen2003", "--solver", "trajectory"]);
     assert!(
         e.contains(

@@ -4,6 +4,8 @@
 //! cannot stay up; and against issue #23's targets for a walk carried by the ground reaction it
 //! was built with (CMC with measured loads).
 
+mod common;
+
 use musclebench::benchmark::{self, Ground, Mode, Options};
 use musclebench::models;
 use musclebench::retarget::{self, Reference};
@@ -227,15 +229,7 @@ fn an_unknown_mode_is_refused_by_name() {
 fn an_unknown_ground_and_contacts_in_a_replay_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("never-written");
-    let run = |args: &[&str]| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_compare"))
-            .args(args)
-            .args(["--out", out.to_str().unwrap()])
-            .output()
-            .unwrap();
-        assert!(!o.status.success());
-        String::from_utf8_lossy(&o.stderr).into_owned()
-    };
+    let run = |args: &[&str]| common::compare_refuses(args, &out);
     let e = run(&["--ground", "plates"]);
     assert!(
         e.contains("--ground: unknown ground `plates` (carried, free, contact)"),

@@ -140,3 +140,14 @@ pub fn opensim_reference(name: &str) -> std::path::PathBuf {
         .join("tests/data/opensim-4.6")
         .join(name)
 }
+
+/// Runs `compare` with `args` and `--out out`, asserts that it fails, and returns its stderr.
+pub fn compare_refuses(args: &[&str], out: &std::path::Path) -> String {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_compare"))
+        .args(args)
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{args:?} succeeded");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
