@@ -361,10 +361,7 @@ fn solve_walk(
     if run.solver.whole_motion(run.mode, pipeline) {
         // A walk repeats its cycle: one cycle is solved, periodic.
         let period = Some(reference.cycle_frames);
-        let settings = solve::TrajectoryOptions {
-            curves: run.curves,
-            ..Default::default()
-        };
+        let settings = run.trajectory_settings();
         return Ok(solve::trajectory(
             reference,
             pipeline,

@@ -115,6 +115,16 @@ pub struct Options {
     pub policies: Vec<(String, PolicySpec)>,
 }
 
+impl Options {
+    /// The trajectory solve's settings for this run: the defaults, with its muscle class.
+    pub fn trajectory_settings(&self) -> crate::solve::TrajectoryOptions {
+        crate::solve::TrajectoryOptions {
+            curves: self.curves,
+            ..Default::default()
+        }
+    }
+}
+
 impl Default for Options {
     fn default() -> Self {
         Options {

@@ -168,10 +168,7 @@ pub(super) fn solve(
     let (mode, solver) = (run_options.mode, run_options.solver);
     let options = InverseOptions::default();
     if solver.whole_motion(mode, pipeline) {
-        let settings = solve::TrajectoryOptions {
-            curves: run_options.curves,
-            ..Default::default()
-        };
+        let settings = run_options.trajectory_settings();
         let loads = Some(&run.loads);
         return Ok(solve::trajectory(
             &run.reference,
