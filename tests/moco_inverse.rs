@@ -64,7 +64,7 @@ fn against_moco() -> Vec<(String, f64, f64)> {
 
 /// The issue's target: r >= 0.9 for every muscle MocoInverse activates above 0.05.
 #[test]
-#[ignore = "rect_fem stays at r 0.56 / 0.69 (Moco's peak 0.062 / 0.065); Moco transcribes by Hermite-Simpson, ours trapezoidal (issue #21, docs/method.md)"]
+#[ignore = "rect_fem_l stays at r 0.56 (Moco's peak 0.062); Moco transcribes by Hermite-Simpson, ours trapezoidal (issue #21, docs/method.md)"]
 fn degroote_trajectory_follows_moco_inverse_on_every_active_muscle() {
     let muscles = against_moco();
     assert_eq!(muscles.len(), 18);

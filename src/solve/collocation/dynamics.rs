@@ -3,12 +3,17 @@
 //! a state, its velocity a control), through `muscle::millard`'s own curves (or, as an option,
 //! DeGrooteFregly2016's: `curves`).
 //!
-//! Activation (De Groote et al. 2016's linear form of first-order dynamics, with the
-//! activation-dependent time constants of OpenSim's Millard muscle and MuJoCo's): the rate
-//! da/dt is a control, bounded by what excitations in [a_min, 1] can give,
-//!   -(a - a_min) (0.5 + 1.5 a) / tau_deact <= da/dt <= (1 - a) / (tau_act (0.5 + 1.5 a)),
-//! and the excitation follows from the rate afterwards (`problem::excitation`). The defects
-//! are then linear, and the bounds nearly so.
+//! Activation (first-order dynamics with the activation-dependent time constants of OpenSim's
+//! Millard muscle and MuJoCo's): the rate da/dt lies between what the least and the full
+//! excitation give,
+//!   lo(a) = -(a - a_min) (0.5 + 1.5 a) / tau_deact <= da/dt <= (1 - a) / (tau_act (0.5 + 1.5 a)) = hi(a),
+//! and the control is where in that range it lies, w in [0, 1]:
+//!   da/dt = lo(a) + w (hi(a) - lo(a))  (`rate`).
+//! w is a monotone function of the excitation (w = 0 at a_min, 1 at full excitation), so the
+//! feasible rates are exactly those of excitations in [a_min, 1], held by simple bounds on w:
+//! as two inequality rows per muscle and node (rate - hi <= 0, rate - lo >= 0), IPOPT added a
+//! slack and a multiplier to each, and the system MUMPS factors every iteration was 2.3 times
+//! the size. The excitation follows from the rate afterwards (`Curves::excitation`).
 //!
 //! Equilibrium (OpenSim `Millard2012EquilibriumMuscle`, fixed-width pennation), normalised by
 //! Fiso: f_T((l_mt - l_m cos phi) / l_ts) - (a f_L(l~) f_V(v~) + f_PE(l~) + beta v~) cos phi = 0,
@@ -40,6 +45,29 @@ pub fn rate_bounds(a: f64, tau: [f64; 2], a_min: f64) -> [(f64, f64, f64); 2] {
         -3.0 / tau[1],
     );
     [up, lo]
+}
+
+/// The activation rate da/dt (1/s) as a function of (a, w): the fraction `w` of the way from
+/// the lowest to the highest rate at `a`, given those two as `rate_bounds` has them.
+pub fn rate(bounds: [(f64, f64, f64); 2], w: f64) -> Second<2> {
+    let [hi, lo] = bounds;
+    let (span, span_a) = (hi.0 - lo.0, hi.1 - lo.1);
+    Second {
+        value: lo.0 + w * span,
+        grad: [lo.1 + w * span_a, span],
+        hess: [[lo.2 + w * (hi.2 - lo.2), span_a], [span_a, 0.0]],
+    }
+}
+
+/// The fraction w in [0, 1] that gives the rate `rate` (clamped into the feasible range).
+pub fn rate_fraction(bounds: [(f64, f64, f64); 2], rate: f64) -> f64 {
+    let [hi, lo] = bounds;
+    let span = hi.0 - lo.0;
+    if span > 0.0 {
+        ((rate - lo.0) / span).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
 }
 
 /// The elastic muscle's two functions at one node, in (a, l~, v~).
@@ -163,6 +191,22 @@ mod tests {
                 let (p, q) = (f(a + h), f(a - h));
                 assert!(((p.0 - q.0) / (2.0 * h) - b.1).abs() < 1e-5 * (1.0 + b.1.abs()));
                 assert!(((p.1 - q.1) / (2.0 * h) - b.2).abs() < 1e-5 * (1.0 + b.2.abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn rate_spans_the_bounds_and_its_derivatives_match_differences() {
+        let (tau, a_min) = ([0.01, 0.04], 0.01);
+        for c in [Curves::Millard2012, Curves::DeGrooteFregly2016] {
+            let f = |x: [f64; 2]| rate(c.rate_bounds(x[0], tau, a_min), x[1]);
+            for (a, w) in [(0.05, 0.0), (0.3, 0.4), (0.8, 1.0)] {
+                check(f, [a, w], 1e-5);
+                let [hi, lo] = c.rate_bounds(a, tau, a_min);
+                assert_eq!(f([a, 0.0]).value, lo.0);
+                assert!((f([a, 1.0]).value - hi.0).abs() < 1e-12 * hi.0.abs().max(1.0));
+                let back = rate_fraction(c.rate_bounds(a, tau, a_min), f([a, w]).value);
+                assert!((back - w).abs() < 1e-12, "{back} vs {w}");
             }
         }
     }

@@ -458,7 +458,7 @@ fn fill(
             (0..nm)
                 .map(|m| {
                     let a_min = problem.activation_bounds[m].0;
-                    let (a, rate) = (x[lay.a + m], x[lay.u + m]);
+                    let (a, rate) = (x[lay.a + m], problem.rate(x, k, m).value);
                     problem.curves.excitation(a, rate, problem.tau[m], a_min)
                 })
                 .collect(),

@@ -1,12 +1,12 @@
 //! The muscle-redundancy problem over a whole motion as one NLP (De Groote et al. 2016; Moco's
 //! MocoInverse, Dembia et al. 2020), by trapezoidal collocation on the reference's frames.
 //!
-//! Per node k: activation a and its rate da/dt (a control) per muscle; for the elastic pipeline
-//! also the
-//! normalised fiber length l~ (a state) and velocity v~ (its derivative, a control); a reserve
-//! per joint row; the feet's contact forces (walks, in body weights). Constraints:
+//! Per node k: activation a (a state) and w in [0, 1] (a control) per muscle, the rate
+//! da/dt = lo(a) + w (hi(a) - lo(a)) within what excitations in [a_min, 1] give
+//! (`dynamics::rate`); for the elastic pipeline also the normalised fiber length l~ (a state)
+//! and velocity v~ (its derivative, a control); a reserve per joint row; the feet's contact
+//! forces (walks, in body weights). Constraints:
 //! - a_{k+1} - a_k = h/2 (da/dt_k + da/dt_{k+1}), and the same for l~ with dl~/dt = v_max v~;
-//! - the rate within what excitations in [a_min, 1] give (`dynamics::rate_bounds`);
 //! - elastic: Millard's equilibrium f_T = (a f_L f_V + f_PE + beta v~) cos(phi) at every node;
 //! - the balance sum_m arms_m tension_m + contacts + reserve = demand at every joint row and
 //!   node, the tension
@@ -23,11 +23,12 @@
 //! defects do not see. With DeGrooteFregly2016 muscles the activation terms are MocoInverse's
 //! instead: a^2 + e^2, the excitation e a function of (a, da/dt) through that class's
 //! activation dynamics, and on a reference that does not repeat the first node's excitation
-//! equals its activation (Moco's `MocoInitialActivationGoal`: da/dt = 0 there). Rigid is the same problem without the fiber states, so the two
+//! equals its activation (Moco's `MocoInitialActivationGoal`: da/dt = 0 there, a row per muscle
+//! after the nodes' rows). Rigid is the same problem without the fiber states, so the two
 //! pipelines differ in the tendon only.
 
 use super::curves::Curves;
-use super::dynamics::{Elastic, Second, elastic};
+use super::dynamics::{self, Elastic, Second, elastic};
 use super::fixed::Line;
 use crate::muscle::degroote;
 use crate::muscle::millard::Millard;
@@ -102,8 +103,8 @@ pub struct Trajectory<'a> {
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Layout {
     pub a: usize,
-    /// da/dt.
-    pub u: usize,
+    /// w: where da/dt lies between its bounds (`dynamics::rate`).
+    pub w: usize,
     /// l~ and v~ (elastic only).
     pub l: usize,
     pub v: usize,
@@ -166,7 +167,7 @@ impl<'a> Trajectory<'a> {
         let r = o + if e { 4 * nm } else { 2 * nm };
         Layout {
             a: o,
-            u: o + nm,
+            w: o + nm,
             l: o + 2 * nm,
             v: o + 3 * nm,
             r,
@@ -185,17 +186,28 @@ impl<'a> Trajectory<'a> {
     }
 
     /// Rows of the constraint vector: per interval the activation (and fiber) defects, then per
-    /// node the equilibria (elastic) and the balance rows.
+    /// node the equilibria (elastic) and the balance rows, then the rows that start a
+    /// non-periodic DeGrooteFregly2016 solve at rest (`rest_rows`).
     pub(super) fn defect_rows(&self) -> usize {
         self.intervals() * self.muscles * (self.states_per_muscle() / 2)
     }
 
     pub(super) fn node_rows(&self) -> usize {
-        (if self.elastic() { 3 } else { 2 }) * self.muscles + self.rows + self.root_rows
+        (if self.elastic() { self.muscles } else { 0 }) + self.rows + self.root_rows
+    }
+
+    /// da/dt = 0 at the first node, per muscle: MocoInverse's initial-activation goal, on a
+    /// reference that does not repeat, with DeGrooteFregly2016 muscles.
+    pub(super) fn rest_rows(&self) -> usize {
+        if !self.periodic && self.curves == Curves::DeGrooteFregly2016 {
+            self.muscles
+        } else {
+            0
+        }
     }
 
     pub fn constraints(&self) -> usize {
-        self.defect_rows() + self.nodes.len() * self.node_rows()
+        self.defect_rows() + self.nodes.len() * self.node_rows() + self.rest_rows()
     }
 
     /// Muscle `m`'s tension at node `k` as a line in activation, where it is one (every rigid
@@ -240,7 +252,7 @@ impl<'a> Trajectory<'a> {
         )
     }
 
-    /// The start: low activation and excitation, the fiber on a rigid tendon, no reserves.
+    /// The start: low activation held still, the fiber on a rigid tendon, no reserves.
     fn initial_guess(&self) -> Vec<f64> {
         let mut x = vec![0.0; self.variables()];
         let n = self.nodes.len();
@@ -249,6 +261,7 @@ impl<'a> Trajectory<'a> {
             for m in 0..self.muscles {
                 let a = self.activation_bounds[m].0.max(0.05);
                 x[lay.a + m] = a;
+                x[lay.w + m] = self.fraction_for_rate(a, m, 0.0);
             }
             if let Tendon::Elastic(ms) = self.tendon {
                 for (m, mus) in ms.iter().enumerate() {
@@ -301,7 +314,7 @@ impl<'a> Trajectory<'a> {
     }
 
     /// Starts the elastic problem from the rigid one's solution `x_rigid` (same nodes): its
-    /// rates and contacts, and per muscle the state that pulls with the rigid solution's
+    /// activation rates and contacts, and per muscle the state that pulls with the rigid solution's
     /// tension: the tendon at that force (the inverse tendon curve), the fiber taking up the
     /// rest of the MTU, its velocity by differences, and the activation that balances them.
     /// The two muscles' passive curves differ, so the rigid activations alone would leave the
@@ -316,7 +329,6 @@ impl<'a> Trajectory<'a> {
             let (to, from) = (self.layout(k), rigid.layout(k));
             let tension = rigid.tensions(x_rigid, k);
             for (m, mus) in ms.iter().enumerate() {
-                x[to.u + m] = x_rigid[from.u + m];
                 if let Some(line) = node.millard_line[m] {
                     x[to.l + m] = line.fiber;
                     continue;
@@ -338,6 +350,9 @@ impl<'a> Trajectory<'a> {
             };
             let lay = self.layout(k);
             let tension = rigid.tensions(x_rigid, k);
+            let rigid_rate: Vec<f64> = (0..self.muscles)
+                .map(|m| rigid.rate(x_rigid, k, m).value)
+                .collect();
             for (m, mus) in ms.iter().enumerate() {
                 let dl = x[self.layout(next).l + m] - x[self.layout(prev).l + m];
                 let v = dl / (span * self.h * mus.params.max_contraction_velocity);
@@ -350,6 +365,7 @@ impl<'a> Trajectory<'a> {
                         lo
                     };
                     x[lay.a + m] = a.clamp(lo, 1.0);
+                    x[lay.w + m] = self.fraction_for_rate(x[lay.a + m], m, rigid_rate[m]);
                     continue;
                 }
                 // The activation that balances the tendon at this fiber state (the
@@ -369,6 +385,7 @@ impl<'a> Trajectory<'a> {
                     lo
                 };
                 x[lay.a + m] = a.clamp(lo, 1.0);
+                x[lay.w + m] = self.fraction_for_rate(x[lay.a + m], m, rigid_rate[m]);
             }
         }
         self.close_reserves(&mut x);
@@ -413,9 +430,7 @@ impl<'a> Trajectory<'a> {
             for m in 0..self.muscles {
                 let (a0, a1) = self.activation_bounds[m];
                 (lo[lay.a + m], hi[lay.a + m]) = (a0, a1);
-                if k == 0 && !self.periodic && self.curves == Curves::DeGrooteFregly2016 {
-                    (lo[lay.u + m], hi[lay.u + m]) = (0.0, 0.0);
-                }
+                (lo[lay.w + m], hi[lay.w + m]) = (0.0, 1.0);
             }
             if let Tendon::Elastic(ms) = self.tendon {
                 for (m, mus) in ms.iter().enumerate() {
@@ -428,11 +443,23 @@ impl<'a> Trajectory<'a> {
         (lo, hi)
     }
 
-    /// Muscle `m`'s activation cost at node `k` as a function of (a, da/dt): value, gradient
-    /// and Hessian (see the module doc).
+    /// Muscle `m`'s activation cost at node `k` as a function of (a, w): value, gradient and
+    /// Hessian (see the module doc), from the cost in (a, da/dt) by the chain rule.
     pub(super) fn effort(&self, x: &[f64], k: usize, m: usize) -> (f64, [f64; 2], [[f64; 2]; 2]) {
-        let lay = self.layout(k);
-        let (a, u) = (x[lay.a + m], x[lay.u + m]);
+        let a = x[self.layout(k).a + m];
+        let r = self.rate(x, k, m);
+        let (f, g, h) = self.effort_in_rate(a, r.value, m);
+        // F(a, w) = f(a, u(a, w)).
+        let (ua, uw) = (r.grad[0], r.grad[1]);
+        let grad = [g[0] + g[1] * ua, g[1] * uw];
+        let aa = h[0][0] + 2.0 * h[0][1] * ua + h[1][1] * ua * ua + g[1] * r.hess[0][0];
+        let aw = (h[0][1] + h[1][1] * ua) * uw + g[1] * r.hess[0][1];
+        let ww = h[1][1] * uw * uw;
+        (f, grad, [[aa, aw], [aw, ww]])
+    }
+
+    /// The activation cost as a function of (a, da/dt).
+    fn effort_in_rate(&self, a: f64, u: f64, m: usize) -> (f64, [f64; 2], [[f64; 2]; 2]) {
         match self.curves {
             Curves::Millard2012 => (
                 a * a + RATE_WEIGHT * u * u,
@@ -488,7 +515,7 @@ impl<'a> Trajectory<'a> {
         for (k, node) in self.nodes.iter().enumerate() {
             let lay = self.layout(k);
             for m in 0..self.muscles {
-                [g[lay.a + m], g[lay.u + m]] = self.effort(x, k, m).1;
+                [g[lay.a + m], g[lay.w + m]] = self.effort(x, k, m).1;
                 if self.elastic() {
                     g[lay.v + m] = 2.0 * FIBER_VELOCITY_WEIGHT * x[lay.v + m];
                 }
@@ -516,9 +543,18 @@ impl<'a> Trajectory<'a> {
             .collect()
     }
 
-    /// The rate's bounds at node `k`, muscle `m`, as functions of the activation.
-    pub(super) fn rate_bounds(&self, x: &[f64], k: usize, m: usize) -> [(f64, f64, f64); 2] {
-        let a = x[self.layout(k).a + m];
+    /// The activation rate da/dt at node `k`, muscle `m`, as a function of (a, w).
+    pub(super) fn rate(&self, x: &[f64], k: usize, m: usize) -> Second<2> {
+        let lay = self.layout(k);
+        dynamics::rate(self.rate_bounds_at(x[lay.a + m], m), x[lay.w + m])
+    }
+
+    /// The w that gives muscle `m` at activation `a` the rate `rate` (within its bounds).
+    fn fraction_for_rate(&self, a: f64, m: usize, rate: f64) -> f64 {
+        dynamics::rate_fraction(self.rate_bounds_at(a, m), rate)
+    }
+
+    fn rate_bounds_at(&self, a: f64, m: usize) -> [(f64, f64, f64); 2] {
         self.curves
             .rate_bounds(a, self.tau[m], self.activation_bounds[m].0)
     }
