@@ -119,3 +119,28 @@ fn a_trajectory_needs_one_interval_and_refuses_static_optimization() {
         .to_string();
     assert!(e.contains("static optimization"), "{e}");
 }
+
+#[test]
+fn a_solve_ipopt_does_not_finish_marks_its_row_failed_with_the_status_and_the_worst_row() {
+    let r = walk(12);
+    let settings = TrajectoryOptions {
+        max_iterations: 2,
+        ..TrajectoryOptions::default()
+    };
+    let options = InverseOptions::default();
+    let t = solve::trajectory(&r, Pipeline::Rigid, None, &options, None, None, &settings).unwrap();
+    let report = t.trajectory.as_ref().unwrap();
+    assert!(!report.solved);
+    assert_eq!(report.status, "Maximum_Iterations_Exceeded");
+    assert_eq!(report.iterations, 2);
+    // Every frame is marked failed, never scored as if solved.
+    assert_eq!(t.failures, (0..12).collect::<Vec<_>>());
+    // Two iterations from the start leave the balance or a defect visibly open, and the report
+    // names that row.
+    assert!(report.max_violation > 1e-6, "{}", report.max_violation);
+    assert!(
+        report.worst_row.contains("at node") || report.worst_row.contains("between nodes"),
+        "{}",
+        report.worst_row
+    );
+}

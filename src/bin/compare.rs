@@ -351,6 +351,20 @@ fn benchmark(a: RunArgs) -> Result<()> {
                 worst.join(", ")
             );
         }
+        if let Some(t) = &d.trajectory {
+            let failed = if t.solved {
+                String::new()
+            } else {
+                format!(
+                    "; NOT SOLVED, every frame marked failed; worst row: {} ({:.2e})",
+                    t.worst_row, t.max_violation
+                )
+            };
+            eprintln!(
+                "  {:27} trajectory: IPOPT {}, {} iterations, {:.1} s{failed}",
+                "", t.status, t.iterations, t.seconds
+            );
+        }
         if !d.qp_failure_ranges.is_empty() {
             eprintln!(
                 "  {:27} QP not converged on frames {}",

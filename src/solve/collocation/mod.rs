@@ -83,8 +83,10 @@ pub struct TrajectoryReport {
     /// Wall time of IPOPT's solve, and of it in function evaluations (ours).
     pub seconds: f64,
     pub seconds_in_evaluations: f64,
-    /// Largest constraint violation at the returned point (in each row's units).
+    /// Largest constraint violation at the returned point (in each row's units), and that
+    /// row in words (which muscle or joint row, which node).
     pub max_violation: f64,
+    pub worst_row: String,
     /// The elastic pipeline starts from the rigid problem's solution: that solve's wall time
     /// (and that of a failed clamped attempt, `slack_clamp_failed`).
     pub warm_start_seconds: f64,
@@ -323,6 +325,7 @@ pub fn trajectory<'a>(
         slack_muscles,
         slack_clamp_failed,
     } = solve_nodes(nodes, tendon, &build, settings)?;
+    let worst = max_violation(&problem, &solution.x);
     let report = TrajectoryReport {
         status: solution.status.name().to_owned(),
         solved: solution.status.solved(),
@@ -335,7 +338,12 @@ pub fn trajectory<'a>(
         hessian: settings.hessian,
         seconds: solution.seconds,
         seconds_in_evaluations: solution.seconds_in_callbacks,
-        max_violation: max_violation(&problem, &solution.x),
+        max_violation: worst.0,
+        worst_row: if worst.0 > 0.0 {
+            problem.describe_row(worst.1, &red.names)
+        } else {
+            String::new()
+        },
         warm_start_seconds,
         slack_muscles,
         slack_clamp_failed,
@@ -419,6 +427,11 @@ fn run_ipopt(
         ("acceptable_tol", Value::Num(10.0 * settings.tolerance)),
         ("max_iter", Value::Int(settings.max_iterations)),
         ("mu_strategy", Value::Str("adaptive")),
+        // IPOPT's quick test for an infeasible problem: the clamped slack muscles can make one
+        // (see `fixed`), and the fallback should not wait for it. On MM240-2D's Free walk the
+        // clamped attempt is declared locally infeasible after 221 iterations instead of 736;
+        // the solves that converge take the same iterations to the same point.
+        ("expect_infeasible_problem", Value::Str("yes")),
     ];
     match settings.hessian {
         Hessian::Exact => ipopt::solve(problem, &options),
@@ -427,14 +440,21 @@ fn run_ipopt(
     .map_err(SolveError::Invalid)
 }
 
-/// The largest violation of a constraint's bounds at `x`.
-fn max_violation(problem: &Trajectory<'_>, x: &[f64]) -> f64 {
+/// The largest violation of a constraint's bounds at `x`, and its row.
+fn max_violation(problem: &Trajectory<'_>, x: &[f64]) -> (f64, usize) {
     let mut g = vec![0.0; problem.constraints()];
     problem.constraint_values(x, &mut g);
     let (_, _, lo, hi) = Nlp::bounds(problem);
     g.iter()
         .zip(lo.iter().zip(&hi))
-        .fold(0.0, |worst, (v, (l, h))| worst.max(l - v).max(v - h))
+        .map(|(v, (l, h))| (l - v).max(v - h).max(0.0))
+        .enumerate()
+        .fold(
+            (0.0, 0),
+            |worst, (row, v)| {
+                if v > worst.0 { (v, row) } else { worst }
+            },
+        )
 }
 
 /// The solution frame by frame, a periodic cycle repeated.

@@ -89,6 +89,35 @@ impl Trajectory<'_> {
         }
     }
 
+    /// Constraint row `row` in words, naming its muscle from `names` (by muscle index).
+    pub(super) fn describe_row(&self, row: usize, names: &[String]) -> String {
+        let name = |m: usize| names.get(m).map_or("?", String::as_str).to_owned();
+        let (nm, n) = (self.muscles, self.nodes.len());
+        if row < self.defect_rows() {
+            let (i, r) = (row / self.per_interval(), row % self.per_interval());
+            let (k, j) = self.ends(i);
+            let what = if r < nm { "activation" } else { "fiber" };
+            return format!(
+                "{what} defect of {} between nodes {k} and {j}",
+                name(r % nm)
+            );
+        }
+        let r = row - self.defect_rows();
+        if r >= n * self.node_rows() {
+            return format!("rest row of {} at node 0", name(r - n * self.node_rows()));
+        }
+        let (k, r) = (r / self.node_rows(), r % self.node_rows());
+        if r < self.equilibrium_rows() {
+            return format!("equilibrium of {} at node {k}", name(r));
+        }
+        let j = r - self.equilibrium_rows();
+        if j < self.rows {
+            format!("balance of joint row {j} at node {k}")
+        } else {
+            format!("balance of root row {} at node {k}", j - self.rows)
+        }
+    }
+
     /// Every Jacobian entry (row, column, value) in a fixed order.
     fn visit_jacobian(&self, x: &[f64], emit: &mut dyn FnMut(usize, usize, f64)) {
         let (nm, h) = (self.muscles, self.h);
