@@ -52,7 +52,7 @@ fn subject01() -> (
 }
 
 #[test]
-#[ignore = "the activation gap stays at 0.23 down to 1/100 of OpenSim's compliance (issue #21, docs/method.md)"]
+#[ignore = "the activation gap is 0.62, 0.88 and 0.23 at 1, 1/10 and 1/100 of OpenSim's compliance (issue #21, docs/method.md)"]
 fn elastic_tends_to_the_rigid_tendon_solution_as_the_tendon_stiffens() {
     let (model, reference, measured) = subject01();
     let muscles = ElasticMuscles::of(&model).unwrap();
@@ -98,7 +98,7 @@ fn elastic_tends_to_the_rigid_tendon_solution_as_the_tendon_stiffens() {
 /// frame by `muscle::millard`'s error-controlled integrator (the OpenSim-checked one) along each
 /// muscle's path, reproduce the solution's tendon forces within 1e-2 Fiso.
 #[test]
-#[ignore = "the largest gap is 0.14 Fiso (issue #21, docs/method.md)"]
+#[ignore = "the largest gap is 0.15 Fiso (issue #21, docs/method.md)"]
 fn the_elastic_solution_integrates_forward_to_its_own_tendon_forces() {
     use musclebench::muscle::millard::{MuscleState, Tolerance, drive::Sampled};
     let (model, reference, measured) = subject01();

@@ -21,6 +21,10 @@ pub struct Line {
     pub slope: f64,
     pub offset: f64,
     pub fiber: f64,
+    /// A slack node's clamp (or a muscle force-free over the whole motion): the fiber holds
+    /// still (v~ = 0) at whatever length it came to, in place of a fixed length (see
+    /// `Trajectory::elastic_at`); `fiber` is only its start.
+    pub held: bool,
 }
 
 /// Whether muscle `m`'s tendon is necessarily slack at an MTU length: even the shortest fiber
@@ -42,6 +46,7 @@ fn rigid_tendon_line(m: &Millard, mtu_length: f64, mtu_speed: f64) -> Line {
         slope,
         offset: full - slope,
         fiber: rigid_fiber_length(m, mtu_length),
+        held: false,
     }
 }
 
@@ -86,6 +91,7 @@ pub fn set_lines(
                     slope: 0.0,
                     offset: 0.0,
                     fiber: curves.min_fiber_length(mus) / mus.params.optimal_fiber_length,
+                    held: true,
                 })
             } else {
                 None
@@ -164,6 +170,7 @@ mod tests {
             slope: 0.0,
             offset: 0.0,
             fiber: ms[0].min_fiber_length / 0.1,
+            held: true,
         };
         let lines: Vec<_> = nodes.iter().map(|n| n.millard_line[0]).collect();
         assert_eq!(lines, [None, Some(clamp), None]);

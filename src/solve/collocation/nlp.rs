@@ -381,6 +381,7 @@ mod tests {
                                 slope: 400.0,
                                 offset: 3.0,
                                 fiber: 1.05,
+                                held: true,
                             })
                         })
                         .collect(),

@@ -220,8 +220,13 @@ impl<'a> Trajectory<'a> {
         }
     }
 
-    /// The elastic muscle's functions at node `k`, muscle `m`. A muscle on a line keeps its
-    /// fiber length fixed (l~ - fiber = 0 in place of the equilibrium) and no tendon function.
+    /// The elastic muscle's functions at node `k`, muscle `m`. A muscle on a line has no
+    /// tendon function, and in place of the equilibrium: on a rigid tendon its fiber length is
+    /// the path's (l~ - fiber = 0); held by a slack node's clamp, its fiber holds still
+    /// (v~ = 0) at the length it came to. Holding it at its minimum length instead (OpenSim's
+    /// clamp) fixed its length on consecutive nodes, where the trapezoidal rule's alternating
+    /// velocity mode is then pinned at both ends of the run: MM240-2D's LTpT_R12 clamps were
+    /// locally infeasible that way (docs/method.md).
     pub(super) fn elastic_at(&self, x: &[f64], k: usize, m: usize) -> Elastic {
         let Tendon::Elastic(ms) = self.tendon else {
             unreachable!("elastic only")
@@ -233,12 +238,21 @@ impl<'a> Trajectory<'a> {
                 grad: [0.0; 3],
                 hess: [[0.0; 3]; 3],
             };
-            return Elastic {
-                equilibrium: Second {
+            let equilibrium = if line.held {
+                Second {
+                    value: x[lay.v + m],
+                    grad: [0.0, 0.0, 1.0],
+                    ..zero
+                }
+            } else {
+                Second {
                     value: x[lay.l + m] - line.fiber,
                     grad: [0.0, 1.0, 0.0],
                     ..zero
-                },
+                }
+            };
+            return Elastic {
+                equilibrium,
                 tendon: zero,
             };
         }
