@@ -7,9 +7,10 @@
 //!   plus the shortest fiber, as the locked trunk leaves some abdominal fascicles, or
 //!   Gait10dof18musc's gluteus maximus at hip extension): Millard's fiber shortens there until
 //!   OpenSim clamps it at its minimum length, where the equilibrium no longer holds, a
-//!   complementarity that a smooth NLP cannot pose. At such a node the muscle is taken as
-//!   OpenSim's clamp leaves it: the fiber at its minimum length and no tension; at its other
-//!   nodes its fiber keeps its state and equilibrium. The report names these muscles.
+//!   complementarity that a smooth NLP cannot pose. At such a node the muscle has no
+//!   tension, as OpenSim's clamp leaves it, and its fiber holds still (at least at its minimum
+//!   length, where the neighbouring nodes' dynamics bring it; OpenSim's is at the minimum); at
+//!   its other nodes its fiber keeps its state and equilibrium. The report names these muscles.
 
 use super::curves::Curves;
 use super::problem::Node;
