@@ -328,7 +328,10 @@ impl<'a> Trajectory<'a> {
     }
 
     /// Starts the elastic problem from the rigid one's solution `x_rigid` (same nodes): its
-    /// activation rates and contacts, and per muscle the state that pulls with the rigid solution's
+    /// controls w (the same fraction of each muscle's rate range; the same rate, mapped into
+    /// [0, 1] at the elastic activation, started many muscles on a bound, and subject02's
+    /// Millard2012 elastic solve did not converge in 1,000 iterations, against 650 so) and
+    /// contacts, and per muscle the state that pulls with the rigid solution's
     /// tension: the tendon at that force (the inverse tendon curve), the fiber taking up the
     /// rest of the MTU, its velocity by differences, and the activation that balances them.
     /// The two muscles' passive curves differ, so the rigid activations alone would leave the
@@ -364,9 +367,6 @@ impl<'a> Trajectory<'a> {
             };
             let lay = self.layout(k);
             let tension = rigid.tensions(x_rigid, k);
-            let rigid_rate: Vec<f64> = (0..self.muscles)
-                .map(|m| rigid.rate(x_rigid, k, m).value)
-                .collect();
             for (m, mus) in ms.iter().enumerate() {
                 let dl = x[self.layout(next).l + m] - x[self.layout(prev).l + m];
                 let v = dl / (span * self.h * mus.params.max_contraction_velocity);
@@ -379,7 +379,7 @@ impl<'a> Trajectory<'a> {
                         lo
                     };
                     x[lay.a + m] = a.clamp(lo, 1.0);
-                    x[lay.w + m] = self.fraction_for_rate(x[lay.a + m], m, rigid_rate[m]);
+                    x[lay.w + m] = x_rigid[rigid.layout(k).w + m];
                     continue;
                 }
                 // The activation that balances the tendon at this fiber state (the
@@ -399,7 +399,7 @@ impl<'a> Trajectory<'a> {
                     lo
                 };
                 x[lay.a + m] = a.clamp(lo, 1.0);
-                x[lay.w + m] = self.fraction_for_rate(x[lay.a + m], m, rigid_rate[m]);
+                x[lay.w + m] = x_rigid[rigid.layout(k).w + m];
             }
         }
         self.close_reserves(&mut x);
