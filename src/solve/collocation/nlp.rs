@@ -45,19 +45,17 @@ impl Trajectory<'_> {
     /// defects of the intervals on either side (-h/2 each) and the rest row.
     fn rate_multiplier(&self, lambda: &[f64], k: usize, m: usize) -> f64 {
         let n = self.nodes.len();
-        let mut sides = Vec::with_capacity(2);
+        let defect = |i: usize| lambda[i * self.per_interval() + m];
+        // On the Hessian's path for every muscle and node: no allocation.
+        let mut defects = 0.0;
         if k < self.intervals() {
-            sides.push(k);
+            defects += defect(k);
         }
         if k > 0 {
-            sides.push(k - 1);
+            defects += defect(k - 1);
         } else if self.periodic && n > 1 {
-            sides.push(n - 1);
+            defects += defect(n - 1);
         }
-        let defects: f64 = sides
-            .iter()
-            .map(|&i| lambda[i * self.per_interval() + m])
-            .sum();
         let rest = if k == 0 && self.rest_rows() > 0 {
             lambda[self.rest_row(m)]
         } else {
